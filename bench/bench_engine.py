@@ -21,8 +21,10 @@ from timing import stats  # bench/timing.py: scripts run from bench/ on sys.path
 from tqdm import tqdm
 
 from prreach_gcs.engine.dynamics import Cause, WindModel
-from prreach_gcs.engine.optimize import _Objective, _parametrisation, solve_prr
-from prreach_gcs.engine.problem import build_case, footprint_bounds, position_box, state_set
+from prreach_gcs.engine.evaluation import Claim
+from prreach_gcs.engine.optimize import _Objective, _parametrisation
+from prreach_gcs.engine.pipeline import shared_fit_domain
+from prreach_gcs.engine.problem import build_case, position_box, state_set
 from prreach_gcs.engine.reach import footprints, reach_operators
 from prreach_gcs.engine.risk import step_risk
 from prreach_gcs.engine.zonotope import Zonotope
@@ -40,50 +42,52 @@ def setup(horizon: int = 25):
     cases = {
         c: build_case(c, position_box(START, HALF_WIDTH), TARGET, horizon=horizon) for c in CAUSES
     }
-    domain = footprint_bounds(list(cases.values()))
+    domain = shared_fit_domain(list(cases.values()))
     surrogates = {o: fit_cached(paper.maps[o], degree=3, domain=domain)[0] for o in OUTCOMES}
-    return cases, surrogates
+    return cases, surrogates, paper.maps
 
 
-def online_solves(cases, surrogates, n: int, rng: np.random.Generator) -> dict:
-    """``n`` online solves per cause x outcome from random initial states and onset steps."""
+def online_solves(cases, surrogates, maps, n: int, rng: np.random.Generator) -> dict:
+    """``n`` online solves per cause x outcome from random initial states and onset steps,
+    through the pipeline (its whole time: thresholds, rounds, exact checks)."""
     out = {}
     for cause, case in cases.items():
         for outcome, surrogate in surrogates.items():
-            times, verified = [], 0
+            times, claims = [], {claim.value: 0 for claim in Claim}
             for _ in tqdm(range(n), desc=f"online {cause.value}/{outcome}", leave=False):
                 x0 = case.conops.initial_set.sample(1, rng)[0]
                 onset = int(rng.integers(0, case.conops.horizon))
                 state = case.nominal_state_at(x0, onset)
                 current = state_set(state, ONLINE_POSITION_HALF_WIDTH)
-                solution = case.solve_online(surrogate, onset, current)
+                solution = case.from_step(onset, current).solve(maps[outcome], surrogate=surrogate)
                 times.append(solution.solve_time_s)
-                verified += solution.verified
-            out[f"{cause.value}/{outcome}"] = {**stats(times), "verified": verified}
+                claims[solution.claim.value] += 1
+            out[f"{cause.value}/{outcome}"] = {
+                **stats(times),
+                "verified": claims[Claim.MEETS_THRESHOLDS.value],
+                "claims": claims,
+            }
     return out
 
 
-def paper_style_baseline(cases, surrogates, n: int) -> dict:
-    """The paper's approach: D-form (144 unknowns), SLSQP with finite-difference gradients."""
-    case, surrogate = cases[Cause.ROTOR], surrogates["person"]
-    thresholds = case.thresholds(surrogate)
+def paper_style_baseline(cases, surrogates, maps, n: int) -> dict:
+    """The paper's approach: D-form (144 unknowns), SLSQP with finite-difference gradients on
+    the surrogate, against ours (K-form, exact gradients); one pipeline round each."""
+    case, surrogate, hazard_map = cases[Cause.ROTOR], surrogates["person"], maps["person"]
     times = []
     for _ in range(n):
         t = time.perf_counter()
-        solve_prr(
-            case.model,
-            case.conops,
-            surrogate,
-            thresholds,
-            case.K_lqr,
-            form="paper",
-            gradients="finite-difference",
-        )
+        case.solve(
+            hazard_map, surrogate=surrogate, optimise_on="surrogate", max_rounds=1,
+            form="paper", gradients="finite-difference",
+        )  # fmt: skip
         times.append(time.perf_counter() - t)
     ours = []
     for _ in range(max(n, 5)):
         ours.append(
-            solve_prr(case.model, case.conops, surrogate, thresholds, case.K_lqr).solve_time_s
+            case.solve(
+                hazard_map, surrogate=surrogate, optimise_on="surrogate", max_rounds=1
+            ).solve_time_s
         )
     return {
         "paper_style": stats(times),
@@ -121,22 +125,21 @@ def scaling(rng: np.random.Generator, repeats: int) -> dict:
     generator count."""
     horizons = {}
     for horizon in (25, 100, 400):
-        cases, surrogates = setup(horizon)
+        cases, surrogates, maps = setup(horizon)
         case, surrogate = cases[Cause.WIND], surrogates["person"]
-        times = [case.solve_offline(surrogate).solve_time_s for _ in range(repeats)]
+        times = [
+            case.solve(maps["person"], surrogate=surrogate).solve_time_s for _ in range(repeats)
+        ]
         horizons[str(horizon)] = {**stats(times), "footprint_generators": 2 + 6 * horizon}
     generators = {}
-    cases, surrogates = setup(25)
+    cases, surrogates, maps = setup(25)
     case, surrogate = cases[Cause.ROTOR], surrogates["person"]
     for g in (2, 8, 32):
         base = case.conops.initial_set
         extra = 0.3 * rng.normal(size=(12, g - 2)) * (np.arange(12) < 2)[:, None]
-        X0 = Zonotope(base.center, np.hstack([base.generators, extra]))
-        conops = case.conops.remaining(0, X0)
-        thresholds = case.thresholds(surrogate)[: conops.horizon]
+        wider = case.from_step(0, Zonotope(base.center, np.hstack([base.generators, extra])))
         times = [
-            solve_prr(case.model, conops, surrogate, thresholds, case.K_lqr).solve_time_s
-            for _ in range(repeats)
+            wider.solve(maps["person"], surrogate=surrogate).solve_time_s for _ in range(repeats)
         ]
         generators[str(g)] = stats(times)
     return {"horizon_wind": horizons, "initial_set_generators_rotor": generators}
@@ -149,7 +152,7 @@ def main() -> None:
     parser.add_argument("--out", default="bench/results/engine.json")
     args = parser.parse_args()
     rng = np.random.default_rng(2026)
-    cases, surrogates = setup()
+    cases, surrogates, maps = setup()
     repeats = 2 if args.quick else 3
     results = {
         "machine": {
@@ -162,8 +165,8 @@ def main() -> None:
             "period_steps": cases[Cause.ROTOR].conops.period_steps,
             "wind_model": WindModel().__dict__,
         },
-        "online": online_solves(cases, surrogates, args.solves, rng),
-        "baseline": paper_style_baseline(cases, surrogates, 1 if args.quick else 3),
+        "online": online_solves(cases, surrogates, maps, args.solves, rng),
+        "baseline": paper_style_baseline(cases, surrogates, maps, 1 if args.quick else 3),
         "risk_evaluations": risk_evaluations(cases, surrogates, 0.5 if args.quick else 2.0),
         "scaling": scaling(rng, repeats),
     }

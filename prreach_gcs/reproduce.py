@@ -12,8 +12,10 @@ distance.  PRR-online is held to "no riskier than the fallback": its thresholds 
 offline gains, which is what the service would fly if the online solve failed or were late
 (and what we count as flown when a solve is not verified).
 
-Risks are the surrogate's (what the optimiser constrains, and all the paper has); every figure
-also carries the exact risk from clipping the piecewise-constant map.
+Every solve goes through the engine's pipeline (:meth:`PrrCase.solve`): the optimiser
+integrates the surrogate, and the gains are verified on the exact map with thresholds computed
+on it.  Risks are reported both ways: exact (what the guarantee is about) and the surrogate's
+(what the paper reports, beside it).
 """
 
 from __future__ import annotations
@@ -23,24 +25,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from prreach_gcs.engine.dynamics import LQR_Q, LQR_R, Cause, lqr_gain
+from prreach_gcs.engine.evaluation import GainEvaluation, evaluate_gain
 from prreach_gcs.engine.hazard import Bounds, GridMap, HazardMap, PolygonMap
-from prreach_gcs.engine.optimize import (
-    DEFAULT_DECAY_RATE_S,
-    GainEvaluation,
-    GainSolution,
-    evaluate_gain,
-    nominal_thresholds,
-    solve_prr,
-)
-from prreach_gcs.engine.problem import (
-    PAPER_HORIZON,
-    PAPER_PERIOD_STEPS,
-    PrrCase,
-    build_case,
-    footprint_bounds,
-    position_box,
-)
+from prreach_gcs.engine.optimize import DEFAULT_DECAY_RATE_S
+from prreach_gcs.engine.pipeline import PrrCase, PrrResult, shared_fit_domain
+from prreach_gcs.engine.problem import PAPER_HORIZON, PAPER_PERIOD_STEPS, build_case, position_box
 from prreach_gcs.engine.reach import Conops
+from prreach_gcs.engine.risk import step_loss_probability
 from prreach_gcs.engine.surrogate import FitReport, PolynomialSurrogate
 from prreach_gcs.maps import PAPER_CONOPS, NamedMap, fit_cached, load_map, philadelphia_conops
 from prreach_gcs.maps.conops import ConopsSpec
@@ -136,7 +127,7 @@ def scenario(name: str, *, data_dir: str | None = None, degree: int = 3) -> Scen
 
 
 def loss_of_control_per_step(period_s: float) -> float:
-    return float(-np.expm1(-LOSS_OF_CONTROL_PER_H * period_s / 3600.0))
+    return step_loss_probability(LOSS_OF_CONTROL_PER_H, period_s)
 
 
 def scaled(hazard_map: HazardMap, factor: float) -> HazardMap:
@@ -192,7 +183,7 @@ class Cell:
     cause: Cause
     outcome: str
     fit: FitReport
-    offline: GainSolution
+    offline: PrrResult
     trials: list[TrialOutcome]
 
 
@@ -210,21 +201,12 @@ class TrialOutcome:
 
 
 def offline_solution(
-    sc: Scenario, case: PrrCase, surrogate: PolynomialSurrogate, hazard_map: HazardMap
-) -> GainSolution:
-    return solve_prr(
-        case.model,
-        case.conops,
-        surrogate,
-        case.thresholds(surrogate),
-        case.K_lqr,
-        hazard_map=hazard_map,
-        decay_rate_s=sc.decay_rate_s,
-    )
+    case: PrrCase, surrogate: PolynomialSurrogate, hazard_map: HazardMap
+) -> PrrResult:
+    return case.solve(hazard_map, surrogate=surrogate)
 
 
 def online_trial(
-    sc: Scenario,
     case: PrrCase,
     K_offline: np.ndarray,
     surrogate: PolynomialSurrogate,
@@ -232,21 +214,15 @@ def online_trial(
     onset_step: int,
 ) -> TrialOutcome:
     """Fly nominal to ``onset_step``, then compare LQR, PRR-offline and PRR-online."""
-    rest = case.conops.remaining(onset_step, case.nominal_set_at(onset_step))
-    lqr = evaluate_gain(case.model, rest, case.K_lqr, surrogate, hazard_map)
-    offline = evaluate_gain(case.model, rest, K_offline, surrogate, hazard_map)
-    thresholds = np.minimum(
-        nominal_thresholds(case.nominal_model, rest, case.K_nominal, surrogate), offline.step_risk
-    )
-    solution = solve_prr(
-        case.model,
-        rest,
-        surrogate,
-        thresholds,
-        case.K_lqr,
-        hazard_map=hazard_map,
+    rest = case.from_step(onset_step)
+    lqr = evaluate_gain(rest.model, rest.conops, case.K_lqr, surrogate, hazard_map)
+    offline = evaluate_gain(rest.model, rest.conops, K_offline, surrogate, hazard_map)
+    solved = rest.solve(
+        hazard_map,
+        surrogate=surrogate,
+        cap=offline.step_risk_exact,
         K_start=K_offline,
-        decay_rate_s=sc.decay_rate_s,
+        K_current=K_offline,
         max_iterations=ONLINE_MAX_ITERATIONS,
     )
     return TrialOutcome(
@@ -254,15 +230,15 @@ def online_trial(
         start_xy=case.conops.initial_set.center[:2] + case.conops.target_xy,
         lqr=lqr,
         offline=offline,
-        online=solution.result if solution.verified else offline,
-        online_verified=solution.verified,
-        online_solve_time_s=solution.solve_time_s,
+        online=solved.result if solved.verified else offline,
+        online_verified=solved.verified,
+        online_solve_time_s=solved.solve_time_s,
     )
 
 
 def fit_domain(sc: Scenario) -> Bounds:
     """One domain for every cause: the map and every LQR footprint, with room to move."""
-    xmin, xmax, ymin, ymax = footprint_bounds(list(cases(sc).values()))
+    xmin, xmax, ymin, ymax = shared_fit_domain(list(cases(sc).values()))
     mx0, mx1, my0, my1 = sc.named.extent
     return (min(xmin, mx0), max(xmax, mx1), min(ymin, my0), max(ymax, my1))
 
@@ -287,7 +263,7 @@ class Prepared:
     base_cases: dict[Cause, PrrCase]
     surrogates: dict[str, PolynomialSurrogate]
     fits: dict[str, FitReport]
-    offline: dict[tuple[Cause, str], GainSolution]
+    offline: dict[tuple[Cause, str], PrrResult]
     draws: list[tuple[np.ndarray, int]]
     trial_cases: list[dict[Cause, PrrCase]]
 
@@ -303,7 +279,7 @@ def prepare(sc: Scenario, trials: int, seed: int = 0) -> Prepared:
         )
         for cause in CAUSES:
             offline[cause, outcome] = offline_solution(
-                sc, base_cases[cause], surrogates[outcome], sc.named.maps[outcome]
+                base_cases[cause], surrogates[outcome], sc.named.maps[outcome]
             )
     draws = trial_draws(sc, trials, seed)
     trial_cases = [moved(sc, base_cases, start) for start, _ in draws]
@@ -313,7 +289,6 @@ def prepare(sc: Scenario, trials: int, seed: int = 0) -> Prepared:
 def run_trial(prep: Prepared, cause: Cause, outcome: str, index: int) -> TrialOutcome:
     """Experiment-2 flight ``index`` for one cause x outcome."""
     return online_trial(
-        prep.scenario,
         prep.trial_cases[index][cause],
         prep.offline[cause, outcome].K,
         prep.surrogates[outcome],

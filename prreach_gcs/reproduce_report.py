@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from prreach_gcs.engine.dynamics import Cause
-from prreach_gcs.engine.optimize import GainEvaluation, evaluate_gain
+from prreach_gcs.engine.evaluation import GainEvaluation, evaluate_gain
 from prreach_gcs.engine.reach import Conops, Footprints
 from prreach_gcs.engine.risk import polygon_batch
 from prreach_gcs.maps.plot import draw_map, to_plot_xy
@@ -277,14 +277,9 @@ def _draw_reach(ax, fp: Footprints, first: int, colour: str, label: str, ned: bo
 
 def _nominal(prep: Prepared, cause: Cause, outcome: str, conops: Conops) -> GainEvaluation:
     case = prep.base_cases[cause]
-    calm = Conops(
-        conops.initial_set,
-        conops.horizon,
-        conops.period_steps,
-        conops.reference_xy,
-        conops.target_xy,
+    return evaluate_gain(
+        case.nominal_model, conops.calm(), case.K_nominal, prep.surrogates[outcome]
     )
-    return evaluate_gain(case.nominal_model, calm, case.K_nominal, prep.surrogates[outcome])
 
 
 def _colour_label(prep: Prepared, outcome: str) -> str:
@@ -355,7 +350,6 @@ def figure_online(prep: Prepared, path: str, onset: int = 5, outcome: str = "bui
     cause = Cause.WIND
     case = prep.base_cases[cause]
     trial = online_trial(
-        sc,
         case,
         prep.offline[cause, outcome].K,
         prep.surrogates[outcome],

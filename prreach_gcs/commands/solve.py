@@ -16,15 +16,8 @@ from prreach_gcs import __version__, reproduce
 from prreach_gcs.engine.dynamics import LQR_Q, LQR_R, PAPER_WIND, Cause, WindModel
 from prreach_gcs.engine.errors import EngineError
 from prreach_gcs.engine.hazard import Bounds, GridMap, HazardMap
-from prreach_gcs.engine.optimize import GainSolution
-from prreach_gcs.engine.problem import (
-    PAPER_HORIZON,
-    PAPER_PERIOD_STEPS,
-    PrrCase,
-    build_case,
-    footprint_bounds,
-    position_box,
-)
+from prreach_gcs.engine.pipeline import PrrCase, PrrResult, shared_fit_domain
+from prreach_gcs.engine.problem import PAPER_HORIZON, PAPER_PERIOD_STEPS, build_case, position_box
 from prreach_gcs.engine.surrogate import FitReport, PolynomialSurrogate
 from prreach_gcs.maps.cache import fit_cached
 from prreach_gcs.maps.errors import MapDataError
@@ -141,7 +134,7 @@ def _paper_problem(args: argparse.Namespace) -> _Problem:
         for cause in HAZARD_CAUSES
     }
     return _Problem(
-        cases, hazard_map, map_info, footprint_bounds(list(cases.values())), LQR_Q, LQR_R
+        cases, hazard_map, map_info, shared_fit_domain(list(cases.values())), LQR_Q, LQR_R
     )
 
 
@@ -169,11 +162,11 @@ def _city_problem(args: argparse.Namespace) -> _Problem:
 
 def _solve(
     case: PrrCase, surrogate: PolynomialSurrogate, hazard_map: HazardMap, args: argparse.Namespace
-) -> GainSolution:
-    if args.online_from is None:
-        return case.solve_offline(surrogate, hazard_map, form=args.form)
-    current = case.nominal_set_at(args.online_from)
-    return case.solve_online(surrogate, args.online_from, current, hazard_map, form=args.form)
+) -> PrrResult:
+    """The pipeline on the whole CONOPS, or from the nominal flight's set at ``--online-from``."""
+    if args.online_from is not None:
+        case = case.from_step(args.online_from)
+    return case.solve(hazard_map, surrogate=surrogate, form=args.form)
 
 
 def _load_outcome_map(spec: str, outcome: str) -> tuple[HazardMap, dict]:
@@ -201,16 +194,14 @@ def _load_outcome_map(spec: str, outcome: str) -> tuple[HazardMap, dict]:
 
 def _result_json(
     case: PrrCase,
-    solution: GainSolution,
+    solution: PrrResult,
     surrogate: PolynomialSurrogate,
     fit: FitReport,
     problem: _Problem,
     args: argparse.Namespace,
 ) -> dict:
-    conops = case.conops
+    conops = solution.conops  # from the onset's set, for an online solve
     model = case.model
-    start = 0 if args.online_from is None else args.online_from
-    X0 = conops.initial_set if start == 0 else case.nominal_set_at(start)
     return {
         "engine_version": __version__,
         "mode": "offline" if args.online_from is None else "online",
@@ -224,14 +215,15 @@ def _result_json(
             "Bw": model.Bw.tolist(),
             "dt": model.dt,
             "risk_period_steps": conops.period_steps,
-            "horizon": conops.horizon - start,
+            "horizon": conops.horizon,
             "coordinates": "tracking error x - x_ref; footprints are shifted by reference_xy",
-            "X0": X0.to_dict(),
+            "X0": conops.initial_set.to_dict(),
             "W": None if conops.disturbance is None else conops.disturbance.to_dict(),
+            "disturbance_model": _disturbance_model(conops.period_steps),
             "wind_m_s": list(PAPER_WIND) if conops.disturbance is not None else None,
             "wind_model": WindModel().__dict__ if conops.disturbance is not None else None,
             "target": conops.target_xy.tolist(),
-            "reference_xy": conops.reference_xy[start:].tolist(),
+            "reference_xy": conops.reference_xy.tolist(),
             "conops": args.conops,
             "map": problem.map_info,
             "lambda": "the map's values are lambda (probability density of the outcome)",
@@ -243,6 +235,11 @@ def _result_json(
         "K_lqr": case.K_lqr.tolist(),
         "K": solution.K.tolist(),
         "thresholds": solution.thresholds.tolist(),
+        "thresholds_from": "nominal LQR, no hazard, on the exact map; capped at the LQR's own "
+        "exact step risks; floored (verification.threshold_floor_relative)",
+        "steps": solution.steps(),
+        "verification": solution.verification(),
+        "claim": solution.claim.value,
         "lqr": solution.baseline.to_dict(),
         "prr": solution.result.to_dict(),
         "solve_time_s": solution.solve_time_s,
@@ -257,17 +254,29 @@ def _result_json(
     }
 
 
-def _print_summary(result: dict, solution: GainSolution, out: TextIO) -> None:
+def _disturbance_model(period_steps: int) -> dict:
+    """How ``W`` enters the reach sets, for anyone re-deriving them from this file."""
+    return {
+        "model_steps_per_gust": period_steps,
+        "gust": "one w in W, held constant over the model steps of a risk step; a new w at "
+        "every risk step (W is null: no disturbance)",
+        "closed_loop": "x+ = D x + Bw w at every model step, D = A - B K",
+        "risk_step": "Phi = D^N, Gamma = sum_{i<N} D^i Bw, "
+        "Z(k) = Phi^k X0 + sum_{l<k} Phi^l Gamma W (exact, no order reduction)",
+    }
+
+
+def _print_summary(result: dict, solution: PrrResult, out: TextIO) -> None:
     lqr, prr = result["lqr"], result["prr"]
     lines = [
         f"PRR-{result['mode']} | cause {result['cause']} | outcome {result['outcome']} | "
         f"form {result['form']} | map {result['problem']['map']['name']}",
-        f"  risk (surrogate)   LQR {lqr['risk']:.4g}   PRR {prr['risk']:.4g}",
         f"  risk (exact map)   LQR {lqr['risk_exact']:.4g}   PRR {prr['risk_exact']:.4g}",
+        f"  risk (surrogate)   LQR {lqr['risk']:.4g}   PRR {prr['risk']:.4g}",
         f"  final distance     LQR {lqr['final_distance']:.3f}   PRR {prr['final_distance']:.3f}",
         f"  constraints hold {result['constraints_hold']} | stable {result['stable']} "
         f"(spectral radius {prr['spectral_radius']:.5f}) | {result['iterations']} iterations, "
-        f"{1000 * result['solve_time_s']:.1f} ms",
+        f"{1000 * result['solve_time_s']:.1f} ms | claim {result['claim']}",
         f"  {solution.explain()}",
     ]
     print("\n".join(lines), file=out)

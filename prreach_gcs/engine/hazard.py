@@ -22,6 +22,7 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from prreach_gcs.engine.errors import DimensionError, GeometryError, NonFiniteError, check_matrix
+from prreach_gcs.engine.polygon import transport_gradient
 
 __all__ = ["Bounds", "GridMap", "HazardMap", "PolygonMap", "SumMap"]
 
@@ -147,6 +148,23 @@ class GridMap(HazardMap):
         antiderivative = np.where(in_y, left + partial, 0.0)
         dy = (t1 - t0) * edge[..., 1:2]
         return (antiderivative * dy).sum(axis=(-2, -1))
+
+    def polygon_integral_gradient(self, vertices: np.ndarray) -> np.ndarray:
+        """d(integral)/d(vertices) of counter-clockwise polygons ``(..., n, 2)``, exact.
+
+        Reynolds' transport theorem (:mod:`prreach_gcs.engine.polygon`) with the edge weights
+        ``a_j = int f (1 - t) dt`` and ``b_j = int f t dt``: along each piece of an edge inside
+        one cell ``f`` is constant, so the weights are sums of polynomial integrals.  The
+        integral is continuously differentiable wherever no edge lies along a grid line, which
+        is what lets the optimiser constrain the exact map itself.
+        """
+        vertices = np.asarray(vertices, dtype=float)
+        _, t0, t1, mid = self._edge_pieces(vertices)
+        f = self.value_at(mid.reshape(-1, 2)).reshape(mid.shape[:-1])
+        end = 0.5 * (t1**2 - t0**2)
+        weight_end = (f * end).sum(axis=-1)
+        weight_start = (f * (t1 - t0)).sum(axis=-1) - weight_end
+        return transport_gradient(vertices, weight_start, weight_end)
 
     def _edge_pieces(self, vertices: np.ndarray):
         """Edges, piece bounds ``t0 < t1`` in [0, 1] split at grid lines, piece midpoints."""

@@ -10,7 +10,9 @@ Two forms of the same problem, both solved by SLSQP with exact Jacobians:
   ``D`` is generally not realisable as ``A - B K'``, so the constraints can fail for the gains
   actually flown; the result says so.
 
-Every result re-evaluates each constraint with the ``K'`` that would be flown.
+Every result re-evaluates each constraint with the ``K'`` that would be flown, with the
+integrand the optimiser used.  Whether the gains hold on the exact map is the business of
+:mod:`prreach_gcs.engine.evaluation` and :mod:`prreach_gcs.engine.pipeline`, the one caller.
 
 Jacobians are exact: footprints are differentiated in forward mode along the parameter
 directions (:func:`prreach_gcs.engine.reach.reach_tangents`), step risks in reverse mode with
@@ -21,31 +23,21 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 from scipy.linalg import eig
 from scipy.optimize import OptimizeResult, minimize
 
-from prreach_gcs.engine.dynamics import N_INPUTS, N_STATES, LinearModel, spectral_radius
+from prreach_gcs.engine.dynamics import N_INPUTS, N_STATES, LinearModel
 from prreach_gcs.engine.errors import EngineError, GeometryError, InfeasibleError, check_matrix
-from prreach_gcs.engine.hazard import HazardMap
-from prreach_gcs.engine.polygon import DifferentiableIntegrand, PolygonIntegrand
-from prreach_gcs.engine.reach import Conops, Footprints, footprints, reach_operators, reach_tangents
-from prreach_gcs.engine.risk import step_risk, step_risk_with_gradient, total_risk
+from prreach_gcs.engine.evaluation import ROUNDING, GainEvaluation, evaluate_gain, in_domain
+from prreach_gcs.engine.polygon import DifferentiableIntegrand
+from prreach_gcs.engine.reach import Conops, footprints, reach_operators, reach_tangents
+from prreach_gcs.engine.risk import step_risk_with_gradient
 
-__all__ = [
-    "DEFAULT_DECAY_RATE_S",
-    "Form",
-    "GainEvaluation",
-    "GainSolution",
-    "evaluate_gain",
-    "in_domain",
-    "nominal_thresholds",
-    "solve_prr",
-    "with_exact_risk",
-]
+__all__ = ["DEFAULT_DECAY_RATE_S", "Form", "GainSolution", "solve_prr"]
 
 Form = Literal["k", "paper"]
 
@@ -53,11 +45,6 @@ Form = Literal["k", "paper"]
 # spectral_radius(D) <= exp(-rate * dt).  Schur stability with a margin, so a solution on the
 # boundary is not "stable" by rounding.
 DEFAULT_DECAY_RATE_S = 0.1
-# A step risk "holds" when p_k <= r_k + ROUNDING * scale.  Thresholds and risks come from
-# different computations (nominal LQR, the flown gains), so a step whose risk cannot change
-# (a footprint inside one uniform map cell) meets its threshold with equality only up to
-# rounding; 1e-9 of the thresholds' scale is rounding, not slack.
-ROUNDING = 1e-9
 # Steps the gains can move are solved against r_k - margin, so the re-check with the flown
 # gains passes despite SLSQP's own tolerance; steps they cannot move get no margin (it would
 # make them infeasible).  Relative to the thresholds' scale.
@@ -68,105 +55,6 @@ CONSTRAINT_MARGIN = 1e-6
 # iteration limit, and on an infeasible problem it wanders among unstable gains.
 STALL_ITERATIONS = 30
 MIN_PROGRESS = 0.01
-
-
-@dataclass
-class GainEvaluation:
-    """Risk of a gain matrix on a CONOPS, with both integrators."""
-
-    K: np.ndarray
-    step_risk: np.ndarray
-    step_risk_exact: np.ndarray | None
-    risk: float
-    risk_exact: float | None
-    final_distance: float
-    spectral_radius: float
-    footprints: Footprints = field(repr=False)
-
-    def to_dict(self) -> dict:
-        return {
-            "step_risk": self.step_risk.tolist(),
-            "step_risk_exact": None
-            if self.step_risk_exact is None
-            else self.step_risk_exact.tolist(),
-            "risk": self.risk,
-            "risk_exact": self.risk_exact,
-            "final_distance": self.final_distance,
-            "spectral_radius": self.spectral_radius,
-        }
-
-
-def evaluate_gain(
-    model: LinearModel,
-    conops: Conops,
-    K: np.ndarray,
-    integrand: PolygonIntegrand,
-    hazard_map: HazardMap | None = None,
-) -> GainEvaluation:
-    """Step risks, total risk and final distance to target of ``u = -K x`` on ``conops``.
-
-    ``integrand`` is what the optimiser uses (surrogate or exact grid); with ``hazard_map``
-    the exact map's risks are added beside its.
-    """
-    K = check_matrix("gain matrix K", K, (N_INPUTS, N_STATES))
-    D = model.A - model.B @ K
-    fp = footprints(reach_operators(D, model.Bw, conops), conops)
-    p = step_risk(fp, integrand)
-    evaluation = GainEvaluation(
-        K=K,
-        step_risk=p,
-        step_risk_exact=None,
-        risk=total_risk(p),
-        risk_exact=None,
-        final_distance=float(np.linalg.norm(fp.centers[-1] - conops.target_xy)),
-        spectral_radius=spectral_radius(D),
-        footprints=fp,
-    )
-    return evaluation if hazard_map is None else with_exact_risk(evaluation, hazard_map)
-
-
-def in_domain(prints: Footprints, integrand: PolygonIntegrand) -> bool:
-    """Whether every footprint lies inside the integrand's ``domain`` (if it declares one).
-
-    A polynomial surrogate means something only where it was fitted: beyond, the cubic can go
-    negative, and an optimiser that pushes the footprints there "meets" every threshold.  A
-    zonotope lies in a box exactly when its interval hull does.
-    """
-    domain = getattr(integrand, "domain", None)
-    if domain is None:
-        return True
-    reach = np.abs(prints.generators).sum(axis=2)  # (T + 1, 2) half-widths of the hulls
-    low, high = prints.centers - reach, prints.centers + reach
-    xmin, xmax, ymin, ymax = domain
-    return bool(
-        np.all(low[:, 0] >= xmin)
-        and np.all(high[:, 0] <= xmax)
-        and np.all(low[:, 1] >= ymin)
-        and np.all(high[:, 1] <= ymax)
-    )
-
-
-def with_exact_risk(evaluation: GainEvaluation, hazard_map: HazardMap) -> GainEvaluation:
-    """The same evaluation with the exact (clipping) step risks filled in."""
-    p_exact = step_risk(evaluation.footprints, hazard_map)
-    return replace(evaluation, step_risk_exact=p_exact, risk_exact=total_risk(p_exact))
-
-
-def nominal_thresholds(
-    nominal_model: LinearModel,
-    conops: Conops,
-    K_nominal: np.ndarray,
-    integrand: PolygonIntegrand,
-) -> np.ndarray:
-    """The paper's ``r_k``: step risks of the nominal LQR with no hazard (and no wind)."""
-    calm = Conops(
-        initial_set=conops.initial_set,
-        horizon=conops.horizon,
-        period_steps=conops.period_steps,
-        reference_xy=conops.reference_xy,
-        target_xy=conops.target_xy,
-    )
-    return evaluate_gain(nominal_model, calm, K_nominal, integrand).step_risk
 
 
 @dataclass
@@ -362,7 +250,6 @@ def solve_prr(
     K_ref: np.ndarray,
     *,
     form: Form = "k",
-    hazard_map: HazardMap | None = None,
     decay_rate_s: float = DEFAULT_DECAY_RATE_S,
     K_start: np.ndarray | None = None,
     cap_at_baseline: bool = True,
@@ -390,8 +277,6 @@ def solve_prr(
         The gains to stay close to (the cause's LQR).
     form
         ``"k"`` (48 unknowns, default) or ``"paper"`` (the D-form, 144 unknowns).
-    hazard_map
-        If given, the exact map's risks are reported beside the integrand's.
     K_start
         Warm start (e.g. the offline solution when solving online); K-form only.
     cap_at_baseline
@@ -408,8 +293,9 @@ def solve_prr(
         gains can be active (solve and upload latency) cannot be bounded by them.  Their risk
         is still reported.
     time_budget_s
-        Stop the optimiser after this long and return the best verified iterate seen (an
-        anytime solve for in-flight use); the result says whether it holds.
+        Stop the optimiser after this long and return the best feasible iterate seen, else the
+        least-violating stable one (an anytime solve for in-flight use); the result says
+        whether it holds.
 
     Returns
     -------
@@ -479,6 +365,7 @@ def solve_prr(
             constraints,
             feasible,
             violation,
+            lambda theta: stability.radius(theta) < 1.0 and objective.in_domain(theta),
             form,
             D0,
             K_ref,
@@ -494,10 +381,6 @@ def solve_prr(
     )
     result = evaluate_gain(model, conops, K, integrand)
     violation = float(np.max((result.step_risk - thresholds)[active]))
-    solve_time_s = time.perf_counter() - started  # the exact re-evaluation below is reporting
-    if hazard_map is not None:
-        baseline = with_exact_risk(baseline, hazard_map)
-        result = with_exact_risk(result, hazard_map)
     return GainSolution(
         form=form,
         K=K,
@@ -507,7 +390,7 @@ def solve_prr(
         result=result,
         constraints_hold=bool(violation <= tolerance),
         stable=bool(result.spectral_radius < 1.0),
-        solve_time_s=solve_time_s,
+        solve_time_s=time.perf_counter() - started,
         iterations=iterations,
         evaluations=objective.evaluations,
         optimizer_message=message,
@@ -522,6 +405,7 @@ def _search(
     constraints: list[dict],
     feasible: Callable[[np.ndarray], bool],
     violation: Callable[[np.ndarray], float],
+    admissible: Callable[[np.ndarray], bool],
     form: Form,
     D0: np.ndarray,
     K_ref: np.ndarray,
@@ -529,15 +413,20 @@ def _search(
     deadline: float | None,
 ) -> tuple[np.ndarray, int, str]:
     """SLSQP from ``theta0``; returns the final iterate, or the best feasible one seen if the
-    final one is not feasible (e.g. when the deadline or a stall stopped the search)."""
+    final one is not feasible (e.g. when the deadline or a stall stopped the search), else the
+    admissible (stable, inside the integrand's domain) iterate that came closest to feasibility
+    (least violating), else ``theta0``."""
     best: list[np.ndarray] = []
+    least = (violation(theta0), theta0)
     record, since, stop_reason = (False, np.inf), 0, ""
 
     def watch(intermediate_result: OptimizeResult) -> None:
-        nonlocal record, since, stop_reason
+        nonlocal record, since, stop_reason, least
         x = intermediate_result.x
         if feasible(x) and (not best or x @ x < best[0] @ best[0]):
             best[:] = [x.copy()]
+        if not best and violation(x) < least[0] and admissible(x):
+            least = (violation(x), x.copy())
         found = bool(best)
         measure = float(best[0] @ best[0]) if found else violation(x)
         if found != record[0] or measure < (1 - MIN_PROGRESS) * record[1]:
@@ -570,9 +459,15 @@ def _search(
         return theta0, 0, f"optimiser diverged ({error})"
     theta, message = outcome.x, stop_reason or str(outcome.message)
     if not feasible(theta):
-        # Never hand back a wild infeasible iterate: the best feasible one, else the start.
-        theta, note = (
-            (best[0], "best feasible iterate") if best else (theta0, "no feasible iterate")
-        )
+        # Never hand back a wild infeasible iterate: the best feasible one, else the admissible
+        # one closest to feasibility (the start if none came closer).
+        if best:
+            theta, note = best[0], "best feasible iterate"
+        elif admissible(theta) and violation(theta) <= least[0]:
+            theta, note = theta, "least-violating iterate"
+        elif least[1] is theta0:
+            theta, note = theta0, "no feasible iterate"
+        else:
+            theta, note = least[1], "no feasible iterate; least-violating one"
         message = f"{message}; {note} returned"
     return theta, int(outcome.nit), message

@@ -18,7 +18,7 @@ parameters), which gives exact Jacobians of the footprints in forward mode.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -95,6 +95,14 @@ class Conops:
             target_xy=target,
             disturbance=disturbance,
         )
+
+    def calm(self) -> Conops:
+        """The same CONOPS without the disturbance (the nominal flight of the thresholds)."""
+        return replace(self, disturbance=None)
+
+    def prefix(self, steps: int) -> Conops:
+        """The first ``steps`` risk steps (``1 <= steps <= horizon``)."""
+        return replace(self, horizon=steps, reference_xy=self.reference_xy[: steps + 1])
 
     def remaining(self, start_step: int, initial_set: Zonotope) -> Conops:
         """The CONOPS from risk step ``start_step`` on, from a new (error) initial set."""

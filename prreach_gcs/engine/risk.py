@@ -27,6 +27,7 @@ __all__ = [
     "StepRiskGradient",
     "polygon_batch",
     "risk_to_go",
+    "step_loss_probability",
     "step_risk",
     "step_risk_with_gradient",
     "success_probability",
@@ -171,3 +172,12 @@ def risk_to_go(step_risks: np.ndarray) -> np.ndarray:
     """``rtg[k] = 1 - prod_{j >= k} (1 - p_j)`` for every start index ``k``."""
     survive = np.cumprod((1.0 - np.asarray(step_risks))[::-1])[::-1]
     return 1.0 - survive
+
+
+def step_loss_probability(loss_of_control_per_h: float, period_s: float) -> float:
+    """``q = 1 - exp(-rate * period)``: the chance of losing control within one risk period.
+
+    The ground-risk weight of JARUS SORA: P(outcome) = P(loss of control) x P(outcome | where
+    the vehicle comes down), the second factor being the paper's ``p_theta(Z(k))``.
+    """
+    return float(-np.expm1(-loss_of_control_per_h / 3600.0 * period_s))

@@ -24,7 +24,6 @@ latency, well under a second), otherwise with the nominal gains.  Both figures a
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -41,11 +40,11 @@ from prreach_gcs.engine.dynamics import (
     lqr_gain,
 )
 from prreach_gcs.engine.errors import EngineError
-from prreach_gcs.engine.hazard import Bounds, HazardMap
-from prreach_gcs.engine.optimize import GainSolution, nominal_thresholds, solve_prr
+from prreach_gcs.engine.evaluation import Claim
+from prreach_gcs.engine.hazard import HazardMap
+from prreach_gcs.engine.pipeline import FitSettings, PrrCase, PrrResult
 from prreach_gcs.engine.reach import Footprints, ReachOperators, footprints, reach_operators
-from prreach_gcs.engine.risk import polygon_batch, step_risk, total_risk
-from prreach_gcs.engine.surrogate import fit_surrogate
+from prreach_gcs.engine.risk import polygon_batch, step_loss_probability, step_risk, total_risk
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.mission import Mission, mission_legs
 from prreach_gcs.mission.legs import Leg
@@ -59,14 +58,10 @@ __all__ = [
     "MissionAssessment",
     "OfflineGainSet",
     "assess_mission",
-    "fit_domain",
 ]
 
 HAZARD_CAUSES = (Cause.ROTOR, Cause.SENSOR, Cause.WIND)
-# Fit domain margin around a window's footprints (fraction of their extent), so the optimiser
-# can move them without leaving the surrogate's domain.
-FIT_MARGIN = 0.25
-FIT_RESOLUTION = 120
+FIT_RESOLUTION = 120  # samples per side of a window's surrogate fit
 
 
 @dataclass(frozen=True)
@@ -99,7 +94,7 @@ class AssessmentConfig:
     @property
     def step_crash_probability(self) -> float:
         """``q``: probability of losing control within one risk period."""
-        return -math.expm1(-self.loss_of_control_per_h / 3600.0 * self.risk_period_s)
+        return step_loss_probability(self.loss_of_control_per_h, self.risk_period_s)
 
 
 @dataclass
@@ -109,7 +104,7 @@ class OfflineGainSet:
     cause: Cause
     outcome: str
     K: np.ndarray
-    verified: bool
+    claim: Claim  # on the exact map, over the window solved (engine.evaluation.Claim)
     window: int
     solve_time_s: float
     message: str
@@ -117,12 +112,18 @@ class OfflineGainSet:
     risk: float  # ... with K (exact integration, re-checked on every window)
     windows_within_nominal: float  # fraction of windows no riskier than a hazard-free flight
 
+    @property
+    def verified(self) -> bool:
+        """Every exact step risk of the window solved meets its threshold, stable."""
+        return self.claim is Claim.MEETS_THRESHOLDS
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "cause": self.cause.value,
             "outcome": self.outcome,
             "K": self.K.tolist(),
             "verified": self.verified,
+            "claim": self.claim.value,
             "window": self.window,
             "solve_time_s": self.solve_time_s,
             "message": self.message,
@@ -328,6 +329,11 @@ class CauseCase:
         self.n_legs = len(legs)
         self._operators: dict[tuple[bytes, int], ReachOperators] = {}
 
+    def window_case(self, window: Window, calm: CauseCase, K_nom: np.ndarray) -> PrrCase:
+        """The engine's pipeline on one window: this cause, thresholds from ``calm``'s model
+        flying ``K_nom``."""
+        return PrrCase(self.cause, self.model, calm.model, window.conops, self.K_lqr, K_nom)
+
     def footprints(self, K: np.ndarray, window: Window) -> Footprints:
         key = (K.tobytes(), window.conops.horizon)
         if key not in self._operators:
@@ -386,7 +392,7 @@ def _offline_gains(
             solution = _solve_window(case, calm, K_nom, hazard_map, window, config)
     except EngineError as error:
         return OfflineGainSet(
-            case.cause, outcome, case.K_lqr, False, worst, 0.0, f"solve failed: {error}",
+            case.cause, outcome, case.K_lqr, Claim.NONE, worst, 0.0, f"solve failed: {error}",
             risk_nominal, risk_nominal, 0.0,
         )  # fmt: skip
     flown = case.exposure(solution.K, hazard_map)
@@ -396,7 +402,7 @@ def _offline_gains(
         cause=case.cause,
         outcome=outcome,
         K=solution.K,
-        verified=solution.verified,
+        claim=solution.claim,
         window=worst,
         solve_time_s=solution.solve_time_s,
         message=solution.explain(),
@@ -413,23 +419,10 @@ def _solve_window(
     hazard_map: HazardMap,
     window: Window,
     config: AssessmentConfig,
-) -> GainSolution:
-    domain = fit_domain(
-        [case.footprints(case.K_lqr, window), case.footprints(K_nom, window)], FIT_MARGIN
-    )
-    surrogate, _ = fit_surrogate(hazard_map, config.surrogate_degree, domain, FIT_RESOLUTION)
-    thresholds = nominal_thresholds(calm.model, window.conops, K_nom, surrogate)
-    return solve_prr(case.model, window.conops, surrogate, thresholds, case.K_lqr)
-
-
-def fit_domain(prints: Sequence[Footprints], margin: float) -> Bounds:
-    """Bounding box of the footprints' vertices, grown by ``margin`` of its larger side."""
-    points = np.vstack(
-        [polygon_batch(fp.centers, fp.generators).vertices.reshape(-1, 2) for fp in prints]
-    )
-    low, high = points.min(axis=0), points.max(axis=0)
-    pad = margin * float((high - low).max())
-    return (low[0] - pad, high[0] + pad, low[1] - pad, high[1] + pad)
+) -> PrrResult:
+    """The pipeline on the window; the gains flying meanwhile are the nominal ones."""
+    fit = FitSettings(degree=config.surrogate_degree, resolution=FIT_RESOLUTION)
+    return case.window_case(window, calm, K_nom).solve(hazard_map, fit=fit, K_current=K_nom)
 
 
 def _prr_leg_risks(

@@ -23,14 +23,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from prreach_gcs.engine.dynamics import N_STATES, Cause, WindModel, discrete_model, lqr_gain
+from prreach_gcs.engine.evaluation import Claim
 from prreach_gcs.engine.hazard import HazardMap
-from prreach_gcs.engine.optimize import GainSolution, nominal_thresholds, solve_prr
-from prreach_gcs.engine.reach import Conops, footprints, reach_operators
-from prreach_gcs.engine.surrogate import fit_surrogate
-from prreach_gcs.engine.zonotope import Zonotope
+from prreach_gcs.engine.pipeline import FitSettings, PrrCase, PrrResult
+from prreach_gcs.engine.problem import state_set
+from prreach_gcs.engine.reach import Conops
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.mission import Mission, mission_legs
-from prreach_gcs.service.assessment import FIT_MARGIN, AssessmentConfig, CauseCase, fit_domain
+from prreach_gcs.service.assessment import AssessmentConfig, CauseCase
 
 __all__ = ["ONLINE_FIT_RESOLUTION", "OnlinePlanner", "OnlineSolution"]
 
@@ -44,11 +44,15 @@ class OnlineSolution:
     cause: Cause
     outcome: str
     mission_time_s: float
-    solution: GainSolution
+    solution: PrrResult
 
     @property
     def K(self) -> np.ndarray:
         return self.solution.K
+
+    @property
+    def claim(self) -> Claim:
+        return self.solution.claim
 
     @property
     def verified(self) -> bool:
@@ -152,14 +156,12 @@ class OnlinePlanner:
         times = time_s + np.arange(config.horizon + 1) * config.risk_period_s
         reference = np.array([self.reference_at(t)[:2] for t in times])
         center = np.zeros(N_STATES) if error_state is None else np.asarray(error_state, float)
-        half_widths = np.zeros(N_STATES)
-        half_widths[:2] = config.position_uncertainty_m
         disturbance = None
         if cause is Cause.WIND:
             wind = wind_ned_m_s if wind_ned_m_s is not None else config.wind_m_s
             disturbance = WindModel().disturbance_set(*wind)
         return Conops(
-            initial_set=Zonotope.from_box(center, half_widths),
+            initial_set=state_set(center, config.position_uncertainty_m),
             horizon=config.horizon,
             period_steps=config.period_steps,
             reference_xy=reference,
@@ -175,36 +177,30 @@ class OnlinePlanner:
         error_state: np.ndarray | None = None,
         wind_ned_m_s: tuple[float, float] | None = None,
         outcome: str | None = None,
-        exact_check: bool = False,
+        K_current: np.ndarray | None = None,
+        time_budget_s: float | None = None,
     ) -> OnlineSolution:
-        """PRR-online for ``cause`` from mission time ``time_s``.
+        """PRR-online for ``cause`` from mission time ``time_s``, through the engine's pipeline.
 
         ``error_state`` is the 12-state tracking error ``x - x_ref`` (zero when unknown);
-        ``wind_ned_m_s`` the measured wind for the wind cause.  The solver re-checks every
-        constraint on the gains it returns; ``exact_check`` adds the exact (clipping) risks
-        for the record, which costs more than the solve itself (~0.7 s with wind), so the
-        response path leaves it off.
+        ``wind_ned_m_s`` the measured wind for the wind cause.  The solve starts from, and
+        stays close to, the cause's reference gains (the offline set); ``K_current`` is what
+        would fly without it (default: those gains), the yardstick of ``improves_on_current``.
+        ``time_budget_s`` is the solver's anytime budget (the response deadline).
         """
         outcome = outcome or self.config.primary_outcome
-        hazard_map = self.maps[outcome]
-        model, K_ref = self.models[cause], self.reference_gains[cause]
-        problem = self.conops(cause, time_s, error_state, wind_ned_m_s)
-        prints = [
-            footprints(reach_operators(model.A - model.B @ K, model.Bw, problem), problem)
-            for K in (K_ref, self.K_nom)
-        ]
-        domain = fit_domain(prints, FIT_MARGIN)
-        surrogate, _ = fit_surrogate(
-            hazard_map, self.config.surrogate_degree, domain, ONLINE_FIT_RESOLUTION
+        case = PrrCase(
+            cause,
+            self.models[cause],
+            self.nominal,
+            self.conops(cause, time_s, error_state, wind_ned_m_s),
+            self.K_lqr[cause],
+            self.K_nom,
+            K_reference=self.reference_gains[cause],
         )
-        thresholds = nominal_thresholds(self.nominal, problem, self.K_nom, surrogate)
+        fit = FitSettings(degree=self.config.surrogate_degree, resolution=ONLINE_FIT_RESOLUTION)
         with np.errstate(over="ignore", invalid="ignore"):  # see assessment._offline_gains
-            solution = solve_prr(
-                model,
-                problem,
-                surrogate,
-                thresholds,
-                K_ref,
-                hazard_map=hazard_map if exact_check else None,
+            solution = case.solve(
+                self.maps[outcome], fit=fit, K_current=K_current, time_budget_s=time_budget_s
             )
         return OnlineSolution(cause, outcome, time_s, solution)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from prreach_gcs.engine.hazard import GridMap
-from prreach_gcs.engine.problem import build_case, footprint_bounds, position_box
+from prreach_gcs.engine.pipeline import shared_fit_domain
+from prreach_gcs.engine.problem import build_case, position_box
 from prreach_gcs.engine.surrogate import fit_surrogate
 from prreach_gcs.maps.registry import data_root
 
@@ -27,5 +28,5 @@ def paper_cases():
 
 @pytest.fixture(scope="session")
 def paper_surrogate(paper_person_map, paper_cases):
-    domain = footprint_bounds(list(paper_cases.values()))
+    domain = shared_fit_domain(list(paper_cases.values()))
     return fit_surrogate(paper_person_map, 3, domain=domain)[0]

@@ -90,7 +90,10 @@ def test_solve_json_is_self_contained_and_reverifies(paper_data_present, tmp_pat
         assert key in result["prr"] and key in result["lqr"]
     assert result["constraints_hold"] and result["stable"]
     assert result["prr"]["risk"] <= result["lqr"]["risk"]
-    assert np.all(np.array(result["prr"]["step_risk"]) <= np.array(result["thresholds"]))
+    # Verified means on the exact map, against thresholds computed on it (issue 11).
+    tolerance = result["verification"]["rounding_tolerance"]
+    exact = np.array(result["steps"]["exact_risk"])
+    assert np.all(exact <= np.array(result["thresholds"]) + tolerance)
     np.testing.assert_allclose(
         independent_exact_step_risks(result),
         result["prr"]["step_risk_exact"],

@@ -7,18 +7,30 @@ import pytest
 
 from prreach_gcs.engine.dynamics import spectral_radius
 from prreach_gcs.engine.errors import GeometryError, InfeasibleError, NonFiniteError
+from prreach_gcs.engine.evaluation import evaluate_gain, in_domain, nominal_thresholds
 from prreach_gcs.engine.optimize import (
     STALL_ITERATIONS,
     _Objective,
     _parametrisation,
     _Stability,
-    evaluate_gain,
-    in_domain,
     solve_prr,
 )
 from prreach_gcs.engine.problem import position_box
 from prreach_gcs.engine.surrogate import fit_surrogate
 from prreach_gcs.engine.zonotope import Zonotope
+
+
+def surrogate_thresholds(case, surrogate):
+    """The paper's thresholds on the optimiser's own integrand (the pipeline's are exact)."""
+    return nominal_thresholds(case.nominal_model, case.conops, case.K_nominal, surrogate)
+
+
+def solve_on(case, surrogate, **options):
+    """The optimiser alone on the paper's problem (what the pipeline's first round solves)."""
+    return solve_prr(
+        case.model, case.conops, surrogate, surrogate_thresholds(case, surrogate), case.K_lqr,
+        **options,
+    )  # fmt: skip
 
 
 @pytest.mark.parametrize(("cause", "form"), [("rotor", "k"), ("wind", "k"), ("sensor", "paper")])
@@ -56,29 +68,28 @@ def test_offline_solution_is_verified_and_no_riskier(
     paper_cases, paper_surrogate, paper_person_map, cause
 ):
     case = paper_cases[cause]
-    solution = case.solve_offline(paper_surrogate, paper_person_map)
+    solution = solve_on(case, paper_surrogate)
     assert solution.constraints_hold and solution.stable
     # Re-check independently with the gains that would be flown.
     again = evaluate_gain(case.model, case.conops, solution.K, paper_surrogate)
     assert np.all(again.step_risk <= solution.thresholds)
     assert again.spectral_radius < 1
     assert solution.result.risk <= solution.baseline.risk
-    if np.any(solution.baseline.step_risk > case.thresholds(paper_surrogate)):
+    if np.any(solution.baseline.step_risk > surrogate_thresholds(case, paper_surrogate)):
         assert solution.result.risk < solution.baseline.risk
-    assert solution.result.risk_exact is not None and solution.baseline.risk_exact is not None
 
 
-def test_online_solution_from_a_nominal_set(paper_cases, paper_surrogate):
+def test_online_solution_from_a_nominal_set(paper_cases, paper_surrogate, paper_person_map):
     case = paper_cases["rotor"]
     current = case.nominal_set_at(10)
-    solution = case.solve_online(paper_surrogate, 10, current)
+    solution = case.from_step(10, current).solve(paper_person_map, surrogate=paper_surrogate)
     assert solution.verified
     assert solution.thresholds.shape == (case.conops.horizon - 10,)
 
 
 def test_paper_form_reports_what_is_flown(paper_cases, paper_surrogate):
     case = paper_cases["sensor"]
-    solution = case.solve_offline(paper_surrogate, form="paper")
+    solution = solve_on(case, paper_surrogate, form="paper")
     flown = evaluate_gain(case.model, case.conops, solution.K, paper_surrogate)
     np.testing.assert_allclose(solution.result.step_risk, flown.step_risk)
     assert solution.constraints_hold == bool(np.all(flown.step_risk <= solution.thresholds))
@@ -111,7 +122,13 @@ def test_nan_gains_and_flat_sets_get_clear_errors(paper_cases, paper_surrogate):
     bad = case.K_lqr.copy()
     bad[0, 0] = np.nan
     with pytest.raises(NonFiniteError, match="K_ref contains NaN"):
-        solve_prr(case.model, case.conops, paper_surrogate, case.thresholds(paper_surrogate), bad)
+        solve_prr(
+            case.model,
+            case.conops,
+            paper_surrogate,
+            surrogate_thresholds(case, paper_surrogate),
+            bad,
+        )
     flat = case.conops.remaining(0, Zonotope.point(np.r_[5.5, 6.0, np.zeros(10)]))
     with pytest.raises(GeometryError, match="zero area"):
         evaluate_gain(case.model, flat, case.K_lqr, paper_surrogate)
@@ -134,7 +151,7 @@ def test_steps_the_gains_cannot_move_verify_at_equality(paper_cases):
     case = paper_cases["rotor"]
     uniform = GridMap((-20.0, 20.0, -20.0, 20.0), np.full((4, 4), 0.0994921))
     surrogate = fit_surrogate(uniform, 3, domain=uniform.bounds, resolution=20)[0]
-    solution = case.solve_offline(surrogate)
+    solution = case.solve(uniform, surrogate=surrogate)
     assert solution.verified, solution.explain()
     np.testing.assert_allclose(solution.K, case.K_lqr, atol=1e-9)
 

@@ -59,15 +59,14 @@ def test_conops_starts_from_the_tracking_error(planner):
 @pytest.mark.parametrize("cause", [Cause.ROTOR, Cause.SENSOR, Cause.WIND])
 def test_online_solve_gives_checked_gains(planner, cause):
     _, north, _ = planner.legs
-    result = planner.solve(
-        cause, time_s=north.start_time_s + 5.0, wind_ned_m_s=(0.0, 6.0), exact_check=True
-    )
+    result = planner.solve(cause, time_s=north.start_time_s + 5.0, wind_ned_m_s=(0.0, 6.0))
     assert result.K.shape == (4, 12) and np.all(np.isfinite(result.K))
     solution = result.solution
     assert solution.result.risk_exact is not None  # re-checked on the exact map
-    if result.verified:
+    if result.verified:  # on the exact map, against thresholds computed on it (issue 11)
         assert solution.result.spectral_radius < 1.0
-        assert np.all(solution.result.step_risk <= solution.thresholds)
+        tolerance = solution.check.tolerance
+        assert np.all(solution.result.step_risk_exact <= solution.thresholds + tolerance)
     else:
         assert solution.explain()
 
