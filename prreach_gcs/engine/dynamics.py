@@ -23,9 +23,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from enum import StrEnum
 
-import control
 import numpy as np
-from scipy.linalg import expm
+from scipy.linalg import expm, solve, solve_discrete_are
 
 from prreach_gcs.engine.errors import EngineError, check_matrix
 from prreach_gcs.engine.zonotope import Zonotope
@@ -161,13 +160,20 @@ LQR_R = np.diag(1.0 / np.array([5.0, 0.1, 0.1, 0.05]) ** 2)
 def lqr_gain(
     model: LinearModel, Q: np.ndarray | None = None, R: np.ndarray | None = None
 ) -> np.ndarray:
-    """Discrete LQR gain ``K`` (4 x 12) for ``u = -K x`` on a discrete ``model``."""
+    """Discrete LQR gain ``K`` (4 x 12) for ``u = -K x`` on a discrete ``model``.
+
+    ``K = (R + B' X B)^-1 B' X A`` with ``X`` the stabilising solution of the discrete Riccati
+    equation: python-control's ``dlqr`` without slycot, the same scipy calls (a test checks the
+    two agree), without importing python-control, whose import (matplotlib, scipy.signal)
+    costs more than a whole assessment.
+    """
     if model.dt is None:
         raise EngineError("lqr_gain needs a discrete model; call discrete_model() first")
     Q = check_matrix("Q", LQR_Q if Q is None else Q, (N_STATES, N_STATES))
     R = check_matrix("R", LQR_R if R is None else R, (N_INPUTS, N_INPUTS))
-    K, _, _ = control.dlqr(model.A, model.B, Q, R)
-    return np.asarray(K)
+    cross = np.zeros((N_STATES, N_INPUTS))
+    X = solve_discrete_are(model.A, model.B, Q, R, e=None, s=cross)
+    return solve(model.B.T @ X @ model.B + R, model.B.T @ X @ model.A + cross.T)
 
 
 def spectral_radius(matrix: np.ndarray) -> float:

@@ -169,14 +169,11 @@ class GridMap(HazardMap):
     def _edge_pieces(self, vertices: np.ndarray):
         """Edges, piece bounds ``t0 < t1`` in [0, 1] split at grid lines, piece midpoints."""
         edge = np.roll(vertices, -1, axis=-2) - vertices
-        # Only grid lines the batch can cross: footprints are small against a city-sized grid.
-        x_lines = _lines_within(self.x_edges, vertices[..., 0])
-        y_lines = _lines_within(self.y_edges, vertices[..., 1])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            tx = (x_lines - vertices[..., :1]) / edge[..., :1]
-            ty = (y_lines - vertices[..., 1:]) / edge[..., 1:]
+        # Only the grid lines each edge crosses: a footprint edge spans a few cells, so the
+        # cost is independent of how far apart the polygons of a batch are.
+        tx = _crossings(self.x_edges, vertices[..., 0], edge[..., 0])
+        ty = _crossings(self.y_edges, vertices[..., 1], edge[..., 1])
         cuts = np.concatenate([tx, ty], axis=-1)
-        cuts = np.where((cuts > 0.0) & (cuts < 1.0), cuts, 1.0)  # NaN and outside -> end
         ends = np.zeros((*cuts.shape[:-1], 1))
         t = np.sort(np.concatenate([ends, cuts, ends + 1.0], axis=-1), axis=-1)
         t0, t1 = t[..., :-1], t[..., 1:]
@@ -199,10 +196,18 @@ class GridMap(HazardMap):
         return {"kind": "grid", "extent": list(self.extent), "values": self.values.tolist()}
 
 
-def _lines_within(lines: np.ndarray, coordinates: np.ndarray) -> np.ndarray:
-    """The sorted grid ``lines`` strictly between the extremes of ``coordinates``."""
-    lo, hi = np.searchsorted(lines, [coordinates.min(), coordinates.max()], side="right")
-    return lines[lo:hi]
+def _crossings(lines: np.ndarray, start: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """Parameters ``t`` in (0, 1) at which the segments ``start + t step`` cross the sorted
+    ``lines`` (``(..., C)``, padded with 1, a piece of zero length)."""
+    end = start + step
+    first = np.searchsorted(lines, np.minimum(start, end), side="left")
+    count = np.searchsorted(lines, np.maximum(start, end), side="right") - first
+    offsets = np.arange(int(count.max(initial=0)))
+    index = np.minimum(first[..., None] + offsets, len(lines) - 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (lines[index] - start[..., None]) / step[..., None]
+    inside = (offsets < count[..., None]) & (t > 0.0) & (t < 1.0)  # NaN is outside
+    return np.where(inside, t, 1.0)
 
 
 class PolygonMap(HazardMap):

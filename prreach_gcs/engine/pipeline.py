@@ -32,6 +32,7 @@ from typing import Literal
 
 import numpy as np
 
+from prreach_gcs.engine.blas import single_threaded_blas
 from prreach_gcs.engine.dynamics import Cause, LinearModel
 from prreach_gcs.engine.errors import EngineError, InfeasibleError
 from prreach_gcs.engine.evaluation import (
@@ -287,6 +288,31 @@ class PrrCase:
         whole pipeline's deadline (anytime: the best gains found by then are judged).
         ``gradients``: ``"finite-difference"`` is the paper prototype's way, for benchmarks.
         """
+        with single_threaded_blas():
+            return self._solve(
+                hazard_map, surrogate=surrogate, fit=fit, cap=cap, K_start=K_start,
+                K_current=K_current, form=form, reaction_steps=reaction_steps,
+                time_budget_s=time_budget_s, max_iterations=max_iterations,
+                max_rounds=max_rounds, optimise_on=optimise_on, gradients=gradients,
+            )  # fmt: skip
+
+    def _solve(
+        self,
+        hazard_map: HazardMap,
+        *,
+        surrogate: PolynomialSurrogate | None,
+        fit: FitSettings,
+        cap: np.ndarray | None,
+        K_start: np.ndarray | None,
+        K_current: np.ndarray | None,
+        form: Form,
+        reaction_steps: int,
+        time_budget_s: float | None,
+        max_iterations: int,
+        max_rounds: int,
+        optimise_on: str,
+        gradients: Literal["exact", "finite-difference"],
+    ) -> PrrResult:
         started = time.perf_counter()
         exact_map = self._evaluate(self.K_ref, hazard_map, hazard_map)
         thresholds = np.minimum(self.thresholds(hazard_map), exact_map.step_risk_exact)

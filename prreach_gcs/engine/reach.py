@@ -31,6 +31,7 @@ __all__ = [
     "Footprints",
     "ReachOperators",
     "check_footprint_areas",
+    "footprint_centers",
     "footprints",
     "reach_operators",
     "reach_sets",
@@ -184,10 +185,21 @@ class Footprints:
     n_disturbance: int
 
 
+def footprint_centers(ops: ReachOperators, conops: Conops, references: np.ndarray) -> np.ndarray:
+    """Footprint centres ``(W, T + 1, 2)`` of ``conops``'s reach sets along each of ``W``
+    references ``(W, T + 1, 2)``: a mission's windows share everything else."""
+    centers = ops.M @ conops.initial_set.center + references
+    W = conops.disturbance
+    if W is not None:
+        gust_center = ops.M[: conops.horizon] @ ops.gamma @ W.center  # (T, 2)
+        centers[:, 1:] += np.cumsum(gust_center, axis=0)
+    return centers
+
+
 def footprints(ops: ReachOperators, conops: Conops) -> Footprints:
     X0 = conops.initial_set
     T = conops.horizon
-    centers = ops.M @ X0.center + conops.reference_xy
+    centers = footprint_centers(ops, conops, conops.reference_xy[None])[0]
     g0 = X0.n_generators
     W = conops.disturbance
     gw = 0 if W is None else W.n_generators
@@ -195,8 +207,6 @@ def footprints(ops: ReachOperators, conops: Conops) -> Footprints:
     gens[:, :, :g0] = ops.M @ X0.generators
     if W is not None:
         H = ops.M[:T] @ ops.gamma  # (T, 2, q)
-        gust_center = H @ W.center  # (T, 2)
-        centers[1:] += np.cumsum(gust_center, axis=0)
         blocks = H @ W.generators  # (T, 2, gw)
         for k in range(1, T + 1):
             gens[k, :, g0 : g0 + k * gw] = np.concatenate(list(blocks[:k]), axis=1)

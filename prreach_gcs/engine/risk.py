@@ -27,6 +27,7 @@ __all__ = [
     "StepRiskGradient",
     "polygon_batch",
     "risk_to_go",
+    "shifted_step_risk",
     "step_loss_probability",
     "step_risk",
     "step_risk_with_gradient",
@@ -135,6 +136,31 @@ def step_risk(fp: Footprints, integrand: PolygonIntegrand) -> np.ndarray:
     return np.concatenate(
         [_group_risk(fp, steps, width, integrand)[2] for steps, width in _step_groups(fp)]
     )
+
+
+def shifted_step_risk(
+    fp: Footprints, centers: np.ndarray, integrand: PolygonIntegrand, max_vertices: int = 400_000
+) -> np.ndarray:
+    """Step risks ``(W, T)`` of ``W`` footprint sets with ``fp``'s generators and the centres
+    ``centers`` ``(W, T + 1, 2)`` (e.g. one cause's windows along a mission): every polygon is
+    built and integrated as :func:`step_risk` would, in batches of at most ``max_vertices``."""
+    n_sets, T = centers.shape[0], centers.shape[1] - 1
+    out = np.empty((n_sets, T))
+    for steps, width in _step_groups(fp):
+        generators = fp.generators[1:][steps, :, :width]
+        per_set = generators.shape[0] * 2 * width
+        chunk = max(1, max_vertices // per_set)
+        for first in range(0, n_sets, chunk):
+            shift = centers[first : first + chunk, 1:][:, steps]  # (w, s, 2)
+            flat = shift.reshape(-1, 2)
+            tiled = np.broadcast_to(generators, (shift.shape[0], *generators.shape))
+            tiled = tiled.reshape(-1, *generators.shape[1:])
+            batch = polygon_batch(flat, tiled)
+            areas = batch.areas
+            check_footprint_areas(areas, tiled)
+            risks = integrand.integrate_polygons(batch.vertices, flat) / areas
+            out[first : first + chunk, steps] = risks.reshape(shift.shape[:2])
+    return out
 
 
 def step_risk_with_gradient(

@@ -43,8 +43,20 @@ from prreach_gcs.engine.errors import EngineError
 from prreach_gcs.engine.evaluation import Claim
 from prreach_gcs.engine.hazard import HazardMap
 from prreach_gcs.engine.pipeline import FitSettings, PrrCase, PrrResult
-from prreach_gcs.engine.reach import Footprints, ReachOperators, footprints, reach_operators
-from prreach_gcs.engine.risk import polygon_batch, step_loss_probability, step_risk, total_risk
+from prreach_gcs.engine.reach import (
+    Conops,
+    Footprints,
+    ReachOperators,
+    footprint_centers,
+    footprints,
+    reach_operators,
+)
+from prreach_gcs.engine.risk import (
+    polygon_batch,
+    shifted_step_risk,
+    step_loss_probability,
+    total_risk,
+)
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.mission import Mission, mission_legs
 from prreach_gcs.mission.legs import Leg
@@ -62,6 +74,7 @@ __all__ = [
 
 HAZARD_CAUSES = (Cause.ROTOR, Cause.SENSOR, Cause.WIND)
 FIT_RESOLUTION = 120  # samples per side of a window's surrogate fit
+EXPOSURE_CACHE = 16  # gain sets whose exposure a CauseCase keeps
 
 
 @dataclass(frozen=True)
@@ -328,6 +341,10 @@ class CauseCase:
         )
         self.n_legs = len(legs)
         self._operators: dict[tuple[bytes, int], ReachOperators] = {}
+        self._exposure: dict[tuple[bytes, int], list[np.ndarray]] = {}
+        self._by_horizon: dict[int, list[int]] = {}
+        for index, window in enumerate(self.windows):
+            self._by_horizon.setdefault(window.conops.horizon, []).append(index)
 
     def window_case(self, window: Window, calm: CauseCase, K_nom: np.ndarray) -> PrrCase:
         """The engine's pipeline on one window: this cause, thresholds from ``calm``'s model
@@ -335,15 +352,40 @@ class CauseCase:
         return PrrCase(self.cause, self.model, calm.model, window.conops, self.K_lqr, K_nom)
 
     def footprints(self, K: np.ndarray, window: Window) -> Footprints:
-        key = (K.tobytes(), window.conops.horizon)
+        return footprints(self._operators_for(K, window.conops), window.conops)
+
+    def _operators_for(self, K: np.ndarray, conops: Conops) -> ReachOperators:
+        key = (K.tobytes(), conops.horizon)
         if key not in self._operators:
             D = self.model.A - self.model.B @ K
-            self._operators[key] = reach_operators(D, self.model.Bw, window.conops)
-        return footprints(self._operators[key], window.conops)
+            self._operators[key] = reach_operators(D, self.model.Bw, conops)
+        return self._operators[key]
 
     def exposure(self, K: np.ndarray, hazard_map: HazardMap) -> list[np.ndarray]:
-        """Exact ``p_theta(Z(k))`` per window (one array of step values each)."""
-        return [step_risk(self.footprints(K, w), hazard_map) for w in self.windows]
+        """Exact ``p_theta(Z(k))`` per window (one array of step values each).
+
+        Windows of one horizon differ only by their reference, so each horizon's windows are
+        integrated as one batch (cost linear in the mission's length); cached per gains and
+        map, since an assessment scores the same gains more than once.
+        """
+        key = (K.tobytes(), id(hazard_map))
+        if key not in self._exposure:
+            if len(self._exposure) >= EXPOSURE_CACHE:  # a flight scores many online sets
+                self._exposure.pop(next(iter(self._exposure)))
+            self._exposure[key] = self._integrate(K, hazard_map)
+        return self._exposure[key]
+
+    def _integrate(self, K: np.ndarray, hazard_map: HazardMap) -> list[np.ndarray]:
+        out: list[np.ndarray] = [np.empty(0)] * len(self.windows)
+        for indices in self._by_horizon.values():
+            first = self.windows[indices[0]]
+            ops = self._operators_for(K, first.conops)
+            references = np.stack([self.windows[i].conops.reference_xy for i in indices])
+            centers = footprint_centers(ops, first.conops, references)
+            risks = shifted_step_risk(footprints(ops, first.conops), centers, hazard_map)
+            for i, row in zip(indices, risks, strict=True):
+                out[i] = row
+        return out
 
     def polygons(self, K: np.ndarray) -> list[np.ndarray]:
         """Footprint vertices halfway through and at the end of every window."""
@@ -357,10 +399,13 @@ class CauseCase:
     def risk_to_go(self, K: np.ndarray, hazard_map: HazardMap, time_s: float) -> float:
         """``1 - prod (1 - q p_k)`` with gains ``K`` over the windows not yet finished at
         ``time_s`` (the current window whole: at most one window more than the rest)."""
-        ahead = [w for w in self.windows if w.start_time_s + w.duration_s > time_s + 1e-6]
+        ahead = [
+            i for i, w in enumerate(self.windows) if w.start_time_s + w.duration_s > time_s + 1e-6
+        ]
         if not ahead:  # a window ending now is done
             return 0.0
-        steps = np.concatenate([step_risk(self.footprints(K, w), hazard_map) for w in ahead])
+        exposure = self.exposure(K, hazard_map)
+        steps = np.concatenate([exposure[i] for i in ahead])
         return total_risk(self.config.step_crash_probability * steps)
 
     def leg_risks(self, exposure: Sequence[np.ndarray]) -> np.ndarray:

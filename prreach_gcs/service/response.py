@@ -1,11 +1,15 @@
 """The response to a detected hazard cause: solve online, fall back if late, upload, verify.
 
 :meth:`HazardResponder.respond` runs in the service's response thread (never the telemetry
-thread): it submits the PRR-online solve to a worker pool and waits at most ``deadline_s``.
-In time and verified, the online set is uploaded.  Late, failed or unverified, the cause's
-precomputed PRR-offline set is uploaded first (``fallback_uploaded``); a late online solve that
-then verifies still replaces it, from a worker, so the response thread is free for the next
-hazard (unless a newer response has started: then the late set is stale and dropped).  Every
+thread): it submits the PRR-online solve to a worker pool, with what is left of ``deadline_s``
+as the solver's anytime budget, and waits at most ``deadline_s``.  In time and carrying a
+claim (``meets_thresholds``, or ``improves_on_current``: no riskier on the exact map over the
+window than the set that would fly instead), the online set is uploaded.  Late, failed or
+without a claim, the cause's precomputed PRR-offline set is uploaded first
+(``fallback_uploaded``); a late online solve with a claim still replaces it, from a worker, so
+the response thread is free for the next hazard (unless a newer response has started: then
+the late set is stale and dropped).  Every gain-set record and upload event names its
+``claim``.  Every
 step is an event with both clocks and the latency from detection, and every uploaded set is a
 gain-set record whose status is the upload's outcome; uploads never interleave.  An upload
 the link failed is retried (``upload_attempts``) under a fresh gain id; a refusal is final.
@@ -27,6 +31,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from prreach_gcs.engine.dynamics import Cause
+from prreach_gcs.engine.evaluation import Claim
 from prreach_gcs.engine.risk import total_risk
 from prreach_gcs.service.hazards import HazardChange
 from prreach_gcs.service.online import OnlinePlanner, OnlineSolution
@@ -34,6 +39,10 @@ from prreach_gcs.store import EventKind, GainOrigin, GainStatus, Store
 from prreach_gcs.store.models import utc_now
 
 __all__ = ["HazardResponder", "ResponseOutcome", "UploadResult", "VehicleState"]
+
+# Share of the time left before the deadline that the solver may spend (its anytime budget);
+# the rest covers handing the result back and the exact check of the last iterate.
+SOLVE_SHARE = 0.8
 
 
 class UploadResult(Protocol):
@@ -88,11 +97,15 @@ class HazardResponder:
         deadline_s: float = 0.15,
         upload_attempts: int = 3,
         reporter: Executor | None = None,
+        offline_claims: Mapping[Cause, Claim] | None = None,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         if upload_attempts < 1:
             raise ValueError(f"upload_attempts must be >= 1, got {upload_attempts}")
         self.planner, self.offline_gains = planner, dict(offline_gains)
+        # What each fallback set is shown to do (the cause's LQR, when no offline set holds,
+        # carries no claim of ours).
+        self.offline_claims = {c: (offline_claims or {}).get(c, Claim.NONE) for c in offline_gains}
         self.upload, self.store, self.executor = upload, store, executor
         self.gain_ids = gain_ids
         self.vehicle_id, self.flight_id = vehicle_id, flight_id
@@ -123,14 +136,14 @@ class HazardResponder:
             generation = self._generation
         self._event(EventKind.HAZARD_DETECTED, detected_s, at_s=detected_s, cause=cause.value,
                     signal=change.signal, **change.details)  # fmt: skip
-        future = self.executor.submit(self._solve, cause, state)
+        future = self.executor.submit(self._solve, cause, state, detected_s)
         self._event(EventKind.SOLVE_STARTED, detected_s, cause=cause.value,
                     mission_time_s=state.mission_time_s)  # fmt: skip
         remaining = self.deadline_s - (self.clock() - detected_s)
         solved = self._wait(future, max(0.0, remaining), detected_s)
         late = solved is None and not future.done()  # not merely failed
         outcome = ResponseOutcome(cause, None, None, None)
-        if solved is None or not solved.verified:
+        if not _flyable(solved):
             outcome = self._fallback(cause, detected_s, outcome)
         if late:
             # A callback, not a task waiting in the pool: waiters there could starve the solves.
@@ -139,7 +152,7 @@ class HazardResponder:
             future.add_done_callback(
                 lambda solve: self._fly_late(solve, generation, detected_s, done, state, K_before)
             )
-        elif solved is not None and solved.verified:
+        elif solved is not None and _flyable(solved):
             outcome = self._fly_online(solved, detected_s, outcome)
         if outcome.active_gain_id is not None:
             self._record_risk_to_go(cause, detected_s, state, K_before)
@@ -161,7 +174,7 @@ class HazardResponder:
     ) -> None:
         try:
             solved = self._wait(future, None, detected_s)
-            if solved is not None and solved.verified:
+            if solved is not None and _flyable(solved):
                 outcome = ResponseOutcome(solved.cause, None, None, None)
                 outcome = self._fly_online(solved, detected_s, outcome, generation)
                 if outcome.active_gain_id is not None:
@@ -180,16 +193,22 @@ class HazardResponder:
     ) -> ResponseOutcome:
         return self._upload(
             solved.K, GainOrigin.ONLINE, solved.cause, detected_s, outcome, EventKind.UPLOADED,
-            details={"solve_time_s": solved.solution.solve_time_s}, generation=generation,
+            details={"solve_time_s": solved.solution.solve_time_s, "claim": solved.claim.value},
+            generation=generation,
         )  # fmt: skip
 
     # -- steps ----------------------------------------------------------------------------
-    def _solve(self, cause: Cause, state: VehicleState) -> OnlineSolution:
+    def _solve(self, cause: Cause, state: VehicleState, detected_s: float) -> OnlineSolution:
+        """The online solve, judged against what would fly without it (the fallback, else the
+        current gains), on the solver's own anytime budget: what is left of the deadline."""
+        budget = SOLVE_SHARE * max(0.0, self.deadline_s - (self.clock() - detected_s))
         return self.planner.solve(
             cause,
             time_s=state.mission_time_s,
             error_state=state.error_state,
             wind_ned_m_s=state.wind_ned_m_s,
+            K_current=self.offline_gains.get(cause, self.active_K),
+            time_budget_s=budget,
         )
 
     def _wait(
@@ -207,6 +226,7 @@ class HazardResponder:
             detected_s,
             cause=solved.cause.value,
             verified=solved.verified,
+            claim=solved.claim.value,
             solve_time_s=solved.solution.solve_time_s,
             explanation=solved.solution.explain(),
             # Risk-to-go over the online horizon before and after, weighted by the chance of
@@ -224,8 +244,9 @@ class HazardResponder:
             self._event(EventKind.FAILED, detected_s, stage="fallback", cause=cause.value,
                         error="no precomputed gain set for this cause")  # fmt: skip
             return outcome
+        claim = self.offline_claims.get(cause, Claim.NONE).value
         return self._upload(K, GainOrigin.OFFLINE, cause, detected_s, outcome,
-                            EventKind.FALLBACK_UPLOADED)  # fmt: skip
+                            EventKind.FALLBACK_UPLOADED, details={"claim": claim})  # fmt: skip
 
     def _upload(
         self,
@@ -281,8 +302,8 @@ class HazardResponder:
         self.store.set_gain_status(record.id, status, gain_id=gain_id,
                                    details={"message": result.message})  # fmt: skip
         common = {"cause": cause.value, "gain_set_id": record.id, "gain_id": gain_id,
-                  "origin": origin.value, "upload_s": result.elapsed_s,
-                  "attempt": attempt}  # fmt: skip
+                  "origin": origin.value, "upload_s": result.elapsed_s, "attempt": attempt,
+                  "claim": (details or {}).get("claim", Claim.NONE.value)}  # fmt: skip
         # Stamped when they happened, not when written: the latency is the vehicle's, not the
         # database's.
         self._event(kind, detected_s, at_s=started_s, **common)
@@ -343,6 +364,15 @@ class HazardResponder:
             wall_time=utc_now() - timedelta(seconds=written_s - now_s),  # both clocks agree
             details=_jsonable(details),
         )
+
+
+def _flyable(solved: OnlineSolution | None) -> bool:
+    """An online set is uploaded only under a claim: it meets the thresholds, or (when they
+    cannot be met) it is no riskier over the window than what would fly instead."""
+    return solved is not None and solved.claim in (
+        Claim.MEETS_THRESHOLDS,
+        Claim.IMPROVES_ON_CURRENT,
+    )
 
 
 def _risk(evaluation: Any, step_crash_probability: float) -> float | None:

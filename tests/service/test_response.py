@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from prreach_gcs.engine.dynamics import Cause
+from prreach_gcs.engine.evaluation import Claim
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.hazards import HazardChange
 from prreach_gcs.service.response import HazardResponder, VehicleState
@@ -44,6 +45,10 @@ class FakeSolved:
     cause: Cause
     verified: bool
     K: np.ndarray = field(default_factory=lambda: ONLINE_K)
+
+    @property
+    def claim(self) -> Claim:
+        return Claim.MEETS_THRESHOLDS if self.verified else Claim.NONE
 
     @property
     def solution(self) -> FakeGainSolution:
