@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from prreach_gcs.engine.dynamics import N_STATES, Cause
+from prreach_gcs.engine.evaluation import Claim
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.link import (
     CommandClient,
@@ -332,7 +333,8 @@ class VehicleSession:
         # cause's dynamics, though not risk-bounded; the stored assessment says which cause
         # has a verified set.
         fallback = {cause: verified.get(cause, K) for cause, K in self.planner.K_lqr.items()}
-        self.responder = self._responder(self.planner, fallback)
+        claims = {cause: Claim.MEETS_THRESHOLDS for cause in verified}
+        self.responder = self._responder(self.planner, fallback, claims)
         self.assessment = assessment
         self._event(
             EventKind.ASSESSED,
@@ -344,12 +346,16 @@ class VehicleSession:
         self.assessed.set()
 
     def _responder(
-        self, planner: OnlinePlanner, offline: dict[Cause, np.ndarray]
+        self,
+        planner: OnlinePlanner,
+        offline: dict[Cause, np.ndarray],
+        claims: dict[Cause, Claim],
     ) -> HazardResponder:
         active = int(self._params.get(GAIN_ID_PARAM).value)
         return HazardResponder(
             planner=planner,
             offline_gains=offline,
+            offline_claims=claims,
             upload=lambda K, gain_id: upload_gain_set(self._gain_params, K, gain_id),
             store=self.store,
             executor=self.solver_pool,
