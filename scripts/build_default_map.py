@@ -12,13 +12,14 @@ changing the lambda models or the window:
 from __future__ import annotations
 
 import argparse
-import hashlib
 from pathlib import Path
+
+from shared_data import sha256, shared_data_dir
 
 from prreach_gcs.maps import philadelphia as phl
 from prreach_gcs.maps.bundle import MapBundle, save_bundle
 from prreach_gcs.maps.lambdas import SORA_CRITICAL_AREA_1M_M2
-from prreach_gcs.maps.registry import DEFAULT_MAP_FILE, data_root
+from prreach_gcs.maps.registry import DEFAULT_MAP_FILE
 
 PROVENANCE = """# Provenance of `default_map.npz`
 
@@ -47,10 +48,6 @@ lat {lat}, lon {lon} (x = north, y = east, metres), extent {extent}.
 """
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def build(root: Path, cell_m: float, out: Path) -> MapBundle:
     frame = phl.philadelphia_frame()
     extent = phl.window_extent(frame, phl.CENTER_CITY_EAST_LONLAT)
@@ -72,7 +69,7 @@ def build(root: Path, cell_m: float, out: Path) -> MapBundle:
     )
     save_bundle(out, bundle)
     inputs = "\n".join(
-        f"* `{name}`: `{_sha256(root / name)}`"
+        f"* `{name}`: `{sha256(root / name)}`"
         for name in (phl.BLOCK_GROUPS_FILE, phl.OSM_BUILDINGS_FILE)
     )
     ny, nx = person.values.shape
@@ -94,11 +91,11 @@ def build(root: Path, cell_m: float, out: Path) -> MapBundle:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data-dir", type=Path, default=None, help="shared data directory")
+    parser.add_argument("--data-dir", type=Path, default=shared_data_dir(), help="shared data")
     parser.add_argument("--cell-m", type=float, default=25.0, help="cell size in metres")
     parser.add_argument("--out", type=Path, default=DEFAULT_MAP_FILE, help="bundle to write")
     args = parser.parse_args()
-    bundle = build(data_root(args.data_dir), args.cell_m, args.out)
+    bundle = build(args.data_dir, args.cell_m, args.out)
     shape = bundle.maps["person"].values.shape
     size_kib = args.out.stat().st_size / 1024
     print(f"wrote {args.out} ({size_kib:.0f} KiB, {shape[0]} x {shape[1]} cells)")

@@ -68,8 +68,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--map",
         default="paper",
-        help="map for the paper's CONOPS: 'paper' (default: the paper's grids from the data "
-        "directory), 'default', 'philadelphia', or a .npz map bundle",
+        help="map for the paper's CONOPS: 'paper' (default: the paper's grids, embedded, or from "
+        "$PRREACH_DATA_DIR when set), 'default', 'philadelphia', or a .npz map bundle",
     )
     parser.add_argument(
         "--online-from",

@@ -1,14 +1,16 @@
 """Named hazard maps: ``paper``, ``philadelphia``, ``default``, or a bundle file by path.
 
 * ``paper``: the two 6 x 5 grids of the PRReach authors' prototype, as given (already
-  normalised), over x in [1, 5], y in [1, 6] map units.
+  normalised), over x in [1, 5], y in [1, 6] map units: the embedded bundle
+  ``prreach_gcs/data/paper_map.npz`` (written by ``scripts/build_paper_map.py``), or the CSVs
+  of a data directory when one is given.
 * ``philadelphia``: census population and OSM buildings over Center City East, exact
   polygon maps (or grids of ``cell_m``) in the local frame at Washington Square.
 * ``default``: the embedded grid bundle ``prreach_gcs/data/default_map.npz``, derived from the
   same data by ``scripts/build_default_map.py``; needs no data directory.
 
-The data directory is, in order: the ``data_dir`` argument, ``$PRREACH_DATA_DIR``, or
-``../shared/data`` next to the project root.
+The data directory is the ``data_dir`` argument, else ``$PRREACH_DATA_DIR``; the package never
+looks outside itself for one.
 """
 
 from __future__ import annotations
@@ -31,7 +33,9 @@ __all__ = [
     "DEFAULT_MAP_FILE",
     "MAP_NAMES",
     "OUTCOMES",
+    "PAPER_DESCRIPTION",
     "PAPER_EXTENT",
+    "PAPER_MAP_FILE",
     "NamedMap",
     "data_root",
     "load_map",
@@ -42,7 +46,10 @@ MAP_NAMES = ("paper", "philadelphia", "default")
 OUTCOMES = ("person", "building")
 DATA_ENV = "PRREACH_DATA_DIR"
 PAPER_EXTENT: Bounds = (1.0, 5.0, 1.0, 6.0)
-DEFAULT_MAP_FILE = Path(__file__).resolve().parent.parent / "data" / "default_map.npz"
+PAPER_DESCRIPTION = "PRReach authors' 6 x 5 population and building grids, used as given"
+PACKAGE_DATA = Path(__file__).resolve().parent.parent / "data"
+DEFAULT_MAP_FILE = PACKAGE_DATA / "default_map.npz"
+PAPER_MAP_FILE = PACKAGE_DATA / "paper_map.npz"
 
 
 @dataclass(frozen=True)
@@ -62,11 +69,12 @@ def project_root() -> Path:
     return Path(__file__).resolve().parents[2]
 
 
-def data_root(data_dir: str | Path | None = None) -> Path:
+def data_root(data_dir: str | Path | None = None) -> Path | None:
+    """The data directory: ``data_dir``, else ``$PRREACH_DATA_DIR``, else none."""
     if data_dir is not None:
         return Path(data_dir)
     override = os.environ.get(DATA_ENV)
-    return Path(override) if override else project_root().parent / "shared" / "data"
+    return Path(override) if override else None
 
 
 def load_map(
@@ -82,7 +90,8 @@ def load_map(
     fixed at build time).
     """
     if spec == "paper":
-        return _paper(data_root(data_dir))
+        root = data_root(data_dir)
+        return _bundle("paper", PAPER_MAP_FILE) if root is None else _paper(root)
     if spec == "philadelphia":
         return _philadelphia(data_root(data_dir), cell_m, critical_area_m2)
     if spec == "default":
@@ -95,7 +104,13 @@ def load_map(
     )
 
 
-def _require(path: Path) -> Path:
+def _require(root: Path | None, name: str) -> Path:
+    if root is None:
+        raise MapDataError(
+            f"{name}: no data directory; set ${DATA_ENV} to the data directory, "
+            "or use --map default"
+        )
+    path = root / name
     if not path.is_file():
         raise MapDataError(
             f"{path}: no such file; set ${DATA_ENV} to the data directory, or use --map default"
@@ -105,9 +120,7 @@ def _require(path: Path) -> Path:
 
 def _paper(root: Path) -> NamedMap:
     maps = {
-        outcome: load_grid_csv(
-            _require(root / "prreach-paper" / f"{stem}_density.csv"), PAPER_EXTENT
-        )
+        outcome: load_grid_csv(_require(root, f"prreach-paper/{stem}_density.csv"), PAPER_EXTENT)
         for outcome, stem in (("person", "pop"), ("building", "building"))
     }
     return NamedMap(
@@ -116,22 +129,22 @@ def _paper(root: Path) -> NamedMap:
         extent=PAPER_EXTENT,
         frame=None,
         units="map units",
-        description="PRReach authors' 6 x 5 population and building grids, used as given",
+        description=PAPER_DESCRIPTION,
     )
 
 
-def _philadelphia(root: Path, cell_m: float | None, critical_area_m2: float) -> NamedMap:
+def _philadelphia(root: Path | None, cell_m: float | None, critical_area_m2: float) -> NamedMap:
     frame = phl.philadelphia_frame()
     extent = phl.window_extent(frame, phl.CENTER_CITY_EAST_LONLAT)
     person = phl.person_map(
-        _require(root / phl.BLOCK_GROUPS_FILE),
+        _require(root, phl.BLOCK_GROUPS_FILE),
         frame,
         extent,
         critical_area_m2=critical_area_m2,
         cell_m=cell_m,
     )
     building = phl.building_map(
-        _require(root / phl.OSM_BUILDINGS_FILE), frame, extent, cell_m=cell_m
+        _require(root, phl.OSM_BUILDINGS_FILE), frame, extent, cell_m=cell_m
     )
     return NamedMap(
         name="philadelphia",

@@ -1,23 +1,13 @@
-"""Shared fixtures of the map tests: the shared data directory and maps built from it once."""
+"""Shared fixtures of the map tests: the frame, the Center City East window, and each data
+set's OSM footprints built once (``data`` and ``data_dir`` come from ``tests/conftest.py``)."""
 
 from __future__ import annotations
 
 import warnings
-from pathlib import Path
 
 import pytest
 
 from prreach_gcs.maps import philadelphia as phl
-from prreach_gcs.maps.registry import data_root
-
-DATA = data_root()
-
-
-@pytest.fixture(scope="session")
-def data_dir() -> Path:
-    if not DATA.is_dir():
-        pytest.skip(f"shared data directory {DATA} is absent (set PRREACH_DATA_DIR)")
-    return DATA
 
 
 @pytest.fixture(scope="session")
@@ -31,7 +21,13 @@ def window(frame):
 
 
 @pytest.fixture(scope="session")
-def osm_parts(data_dir, frame, window):
+def building_window(data, frame):
+    """The part of the window the data set's OSM layer is complete in."""
+    return phl.window_extent(frame, data.building_box)
+
+
+@pytest.fixture(scope="session")
+def osm_parts(data_dir, frame, building_window):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the repairs are asserted in test_maps_loaders
-        return phl.building_footprints(data_dir / phl.OSM_BUILDINGS_FILE, frame, window)
+        return phl.building_footprints(data_dir / phl.OSM_BUILDINGS_FILE, frame, building_window)

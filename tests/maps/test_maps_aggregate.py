@@ -14,8 +14,6 @@ from prreach_gcs.maps import aggregate_to_grid, coverage_fraction, grid_shape, r
 from prreach_gcs.maps import philadelphia as phl
 from prreach_gcs.maps.grids import cell_boxes
 
-README_TOTAL_POPULATION = 1_593_208
-
 
 def _cell_area(extent, shape):
     return shapely.area(cell_boxes(extent, shape))
@@ -34,7 +32,7 @@ def test_rows_run_from_low_y():
     assert grid[1, 0] == pytest.approx(0.5) and grid[0].sum() == 0.0
 
 
-def test_whole_city_population_conserved(data_dir):
+def test_whole_city_population_conserved(data, data_dir):
     groups = read_geojson(data_dir / phl.BLOCK_GROUPS_FILE, id_field="GEOID")
     frame = LocalFrame(40.0, -75.13)
     projected = groups.project(frame)
@@ -48,11 +46,12 @@ def test_whole_city_population_conserved(data_dir):
     # Exact: the grid holds what the polygon map holds, to rounding.
     assert total == pytest.approx(float(np.dot(density, areas)), rel=1e-9)
     # Against the census total: density = total_pop / ALAND is spread over the whole outline,
-    # water included, so the map holds 1.0 % more people than the census counted; that surplus
-    # is exactly density x water area (the projected outline area equals ALAND + AWATER).
+    # water included, so the map holds more people than the census counted (1.0 % for the
+    # city, 4.1 % for the fixture's riverside groups); that surplus is exactly density x water
+    # area (the projected outline area equals ALAND + AWATER).
     surplus = float(np.dot(density, areas - groups.column("ALAND")))
-    assert total - surplus == pytest.approx(README_TOTAL_POPULATION, rel=2e-4)
-    assert total == pytest.approx(README_TOTAL_POPULATION, rel=0.011)
+    assert total - surplus == pytest.approx(data.total_pop, rel=2e-4)
+    assert total == pytest.approx(data.total_pop, rel=data.water_surplus)
 
 
 def test_window_grid_and_polygon_maps_hold_the_same_integral(data_dir, frame, window):
@@ -63,10 +62,10 @@ def test_window_grid_and_polygon_maps_hold_the_same_integral(data_dir, frame, wi
     assert grid.integrate_polygon(whole) == pytest.approx(exact.integrate_polygon(whole), rel=1e-9)
 
 
-def test_coverage_fraction_equals_union_area(osm_parts, window):
-    shape = grid_shape(window, 50.0)
-    coverage = coverage_fraction(osm_parts, window, shape)
-    covered = float((coverage * _cell_area(window, shape).reshape(shape)).sum())
+def test_coverage_fraction_equals_union_area(osm_parts, building_window):
+    shape = grid_shape(building_window, 50.0)
+    coverage = coverage_fraction(osm_parts, building_window, shape)
+    covered = float((coverage * _cell_area(building_window, shape).reshape(shape)).sum())
     assert covered == pytest.approx(shapely.union_all(osm_parts).area, rel=1e-9)
     assert coverage.min() >= 0.0 and coverage.max() <= 1.0 + 1e-12
 
@@ -82,5 +81,5 @@ def test_aggregation_is_quick(data_dir, frame, window):
         warnings.simplefilter("ignore")
         start = time.perf_counter()
         phl.building_map(data_dir / phl.OSM_BUILDINGS_FILE, frame, window, cell_m=10.0)
-    # 8,000 footprints onto 34,000 cells: vectorised GEOS calls take about two seconds here.
+    # 8,000 footprints (full data) onto 34,000 cells: vectorised GEOS calls take about two seconds.
     assert time.perf_counter() - start < 15.0

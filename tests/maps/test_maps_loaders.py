@@ -1,4 +1,5 @@
-"""Loaders on the real files: block groups, OSM and LI footprints, the paper's grids."""
+"""Loaders on the real files (the fixture, and the full data where present): block groups, OSM
+and LI footprints, the paper's grids."""
 
 from __future__ import annotations
 
@@ -10,46 +11,47 @@ from prreach_gcs.maps import load_map, read_geojson
 from prreach_gcs.maps import philadelphia as phl
 from prreach_gcs.maps.registry import PAPER_EXTENT
 
-README_TOTAL_POPULATION = 1_593_208
 
-
-def test_block_groups_read_with_geoid_labels(data_dir):
+def test_block_groups_read_with_geoid_labels(data, data_dir):
     groups = read_geojson(data_dir / phl.BLOCK_GROUPS_FILE, id_field="GEOID")
-    assert len(groups) == 1338
+    assert len(groups) == data.block_groups
     assert groups.repaired == () and groups.dropped == ()
     assert groups.labels[0].startswith("feature 0 (GEOID 42101")
-    assert groups.column("total_pop").sum() == README_TOTAL_POPULATION
+    assert groups.column("total_pop").sum() == data.total_pop
 
 
-def test_block_group_density_in_readme_range(data_dir):
+def test_block_group_density_in_readme_range(data, data_dir):
     density_km2 = phl.population_density(read_geojson(data_dir / phl.BLOCK_GROUPS_FILE)) * 1e6
-    assert 7_000 < np.median(density_km2) < 9_000  # README: median ~8,000 people/km^2
-    assert 50_000 < density_km2.max() < 54_000  # README: max ~52,000
-    assert np.count_nonzero(density_km2 == 0) == 64
+    low, high = data.median_density_km2
+    assert low < np.median(density_km2) < high
+    low, high = data.max_density_km2
+    assert low < density_km2.max() < high
+    assert np.count_nonzero(density_km2 == 0) == data.zero_pop_groups
 
 
-def test_osm_buildings_repaired_and_degenerate_dropped(data_dir):
+def test_osm_buildings_repaired_and_degenerate_dropped(data, data_dir):
     with pytest.warns(
-        UserWarning, match=r"repaired 1 invalid .*feature 7511.*dropped 1 .*feature 0"
+        UserWarning,
+        match=rf"repaired 1 invalid .*{data.osm_repaired}\b.*dropped 1 .*{data.osm_dropped}\b",
     ):
         buildings = read_geojson(data_dir / phl.OSM_BUILDINGS_FILE)
-    assert buildings.repaired == ("feature 7511",)
-    assert buildings.dropped == ("feature 0",)
-    assert len(buildings) == 8280
+    assert buildings.repaired == (data.osm_repaired,)
+    assert buildings.dropped == (data.osm_dropped,)
+    assert len(buildings) == data.osm_buildings
     assert shapely.is_valid(buildings.geometries).all()
-    assert np.count_nonzero(buildings.flag("is_parking")) == 223
+    assert np.count_nonzero(buildings.flag("is_parking")) == data.osm_parking
 
 
-def test_li_buildings_four_repairs(data_dir):
+def test_li_buildings_four_repairs(data, data_dir):
     with pytest.warns(UserWarning, match="repaired 4 invalid"):
         li = read_geojson(data_dir / phl.LI_BUILDINGS_FILE)
-    assert len(li) == 449 and len(li.repaired) == 4
+    assert len(li) == data.li_buildings and len(li.repaired) == 4
 
 
-def test_osm_coverage_matches_readme(osm_parts, window):
-    xmin, xmax, ymin, ymax = window
+def test_osm_coverage_matches_readme(data, osm_parts, building_window):
+    xmin, xmax, ymin, ymax = building_window
     coverage = shapely.union_all(osm_parts).area / ((xmax - xmin) * (ymax - ymin))
-    assert coverage == pytest.approx(0.42, abs=0.01)  # README: buildings cover 42% of the box
+    assert coverage == pytest.approx(data.building_coverage, abs=0.01)
 
 
 def test_window_lies_inside_the_lonlat_box(frame, window):
@@ -72,6 +74,7 @@ def test_projection_is_north_east(data_dir, frame):
 
 
 def test_paper_grids_origin_lower(data_dir):
+    # From the data directory's CSVs (the embedded copy is compared in test_maps_registry).
     paper = load_map("paper", data_dir=data_dir)
     rows = np.loadtxt(data_dir / "prreach-paper" / "pop_density.csv", delimiter=",")
     person = paper.maps["person"]

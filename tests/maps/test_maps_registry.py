@@ -8,9 +8,13 @@ import warnings
 
 import numpy as np
 import pytest
+import shapely
 
 from prreach_gcs.maps import PHILADELPHIA_CONOPS, load_map
 from prreach_gcs.maps import philadelphia as phl
+from prreach_gcs.maps.errors import MapDataError
+from prreach_gcs.maps.grids import cell_boxes
+from prreach_gcs.maps.registry import DATA_ENV
 
 
 def test_default_map_loads_without_the_data_dir(tmp_path):
@@ -27,17 +31,58 @@ def test_default_map_loads_without_the_data_dir(tmp_path):
     assert result.stdout.split()[:3] == ["39.9469", "['building',", "'person']"]
 
 
-def test_default_map_matches_a_fresh_build(data_dir):
+def test_paper_map_is_embedded_and_used_without_a_data_dir(tmp_path):
+    # A fresh process with no data directory, run from elsewhere: the package's own copy.
+    code = (
+        "from prreach_gcs.maps import load_map; m = load_map('paper');"
+        "print(m.units.replace(' ', '_'), m.frame, m.maps['person'].values.shape)"
+    )
+    env = {"PATH": "/usr/bin:/bin"}
+    result = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ["map_units", "None", "(6,", "5)"]
+
+
+def test_embedded_paper_map_holds_the_csv_values(data_dir, monkeypatch):
+    monkeypatch.delenv(DATA_ENV, raising=False)
+    embedded, from_csv = load_map("paper"), load_map("paper", data_dir=data_dir)
+    assert embedded.extent == from_csv.extent and embedded.units == from_csv.units
+    for outcome in ("person", "building"):
+        assert np.array_equal(embedded.maps[outcome].values, from_csv.maps[outcome].values)
+
+
+def test_data_dir_overrides_the_embedded_paper_map(tmp_path, monkeypatch):
+    monkeypatch.setenv(DATA_ENV, str(tmp_path))
+    with pytest.raises(MapDataError, match=r"pop_density.csv: no such file"):
+        load_map("paper")
+
+
+def test_philadelphia_without_a_data_dir_points_at_the_fix(monkeypatch):
+    monkeypatch.delenv(DATA_ENV, raising=False)
+    with pytest.raises(MapDataError, match=rf"no data directory; set \${DATA_ENV}"):
+        load_map("philadelphia")
+
+
+def test_default_map_matches_a_fresh_build(data_dir, building_window):
     # Guards against a stale committed default map: rebuild it from the data and compare.
+    # The fixture holds every block group of the window, but buildings only in its box:
+    # the building grid is compared on the cells inside that box.
     default = load_map("default")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         fresh = load_map("philadelphia", data_dir=data_dir, cell_m=default.meta["cell_m"])
     assert default.extent == pytest.approx(fresh.extent)
-    for outcome in ("person", "building"):
-        assert default.maps[outcome].values == pytest.approx(
-            fresh.maps[outcome].values, rel=1e-6, abs=1e-7
-        )
+    assert default.maps["person"].values == pytest.approx(
+        fresh.maps["person"].values, rel=1e-6, abs=1e-7
+    )
+    cells = cell_boxes(default.extent, default.maps["building"].values.shape)
+    inside = shapely.within(cells, shapely.box(*np.take(building_window, [0, 2, 1, 3])))
+    assert inside.sum() > 100
+    assert default.maps["building"].values[inside] == pytest.approx(
+        fresh.maps["building"].values[inside], rel=1e-6, abs=1e-7
+    )
 
 
 def test_philadelphia_maps_are_probabilities(data_dir):
