@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from prreach_gcs.cli import main
+from prreach_gcs.maps.registry import DATA_ENV
 from prreach_gcs.store import Verdict, create_store
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -73,8 +74,8 @@ def test_malformed_mission_is_an_error_with_exit_code_two(tmp_path, capsys, cont
     assert re.search(pattern, err)
 
 
-def test_map_without_a_frame_is_refused(capsys):
+def test_map_without_a_frame_is_refused(capsys, monkeypatch):
+    monkeypatch.delenv(DATA_ENV, raising=False)  # the embedded paper grids, in map units
     assert main(["assess", str(SAFE), "--map", "paper", "--no-gains"]) == 2
-    assert (
-        "geographic frame" in capsys.readouterr().err or "no such file" in capsys.readouterr().err
-    )
+    err = capsys.readouterr().err
+    assert err.startswith("prreach-gcs assess: error: ") and "geographic frame" in err

@@ -1,4 +1,5 @@
-"""Shared fixtures for the engine tests: the paper's CONOPS on a synthetic or real grid."""
+"""Shared fixtures for the engine tests: the paper's CONOPS on a synthetic or real grid (the
+paper's own, embedded in the package)."""
 
 from __future__ import annotations
 
@@ -8,15 +9,12 @@ import pytest
 from prreach_gcs.engine.hazard import GridMap
 from prreach_gcs.engine.problem import build_case, footprint_bounds, position_box
 from prreach_gcs.engine.surrogate import fit_surrogate
-from prreach_gcs.maps.registry import data_root
+from prreach_gcs.maps.registry import load_map
 
 
 @pytest.fixture(scope="session")
 def paper_person_map() -> GridMap:
-    path = data_root() / "prreach-paper" / "pop_density.csv"
-    if not path.is_file():
-        pytest.skip(f"paper grid not found at {path}")
-    return GridMap((1.0, 5.0, 1.0, 6.0), np.loadtxt(path, delimiter=","))
+    return load_map("paper").maps["person"]
 
 
 @pytest.fixture(scope="session")

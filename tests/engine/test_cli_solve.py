@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -10,12 +11,19 @@ import numpy as np
 import pytest
 import shapely
 
-from prreach_gcs.maps.registry import data_root
+from prreach_gcs.maps.registry import DATA_ENV
 
 
-def run_solve(*args: str, tmp_path=None) -> subprocess.CompletedProcess:
-    env_args = [sys.executable, "-m", "prreach_gcs.cli", "solve", *args]
-    return subprocess.run(env_args, capture_output=True, text=True, timeout=300, check=False)
+def run_solve(*args: str, data_dir=None, cwd=None) -> subprocess.CompletedProcess:
+    """``prreach-gcs solve`` in a fresh process, with ``data_dir`` as its data directory (none
+    by default: the package's embedded maps)."""
+    env = {k: v for k, v in os.environ.items() if k != DATA_ENV}
+    if data_dir is not None:
+        env[DATA_ENV] = str(data_dir)
+    command = [sys.executable, "-m", "prreach_gcs.cli", "solve", *args]
+    return subprocess.run(
+        command, capture_output=True, text=True, timeout=300, check=False, env=env, cwd=cwd
+    )
 
 
 def independent_exact_step_risks(result: dict) -> np.ndarray:
@@ -60,16 +68,10 @@ def independent_exact_step_risks(result: dict) -> np.ndarray:
     return np.array(risks)
 
 
-@pytest.fixture(scope="module")
-def paper_data_present():
-    if not (data_root() / "prreach-paper" / "pop_density.csv").is_file():
-        pytest.skip("paper grids not present")
-
-
 @pytest.mark.parametrize(("cause", "outcome"), [("rotor", "person"), ("sensor", "building")])
-def test_solve_json_is_self_contained_and_reverifies(paper_data_present, tmp_path, cause, outcome):
+def test_solve_json_is_self_contained_and_reverifies(tmp_path, cause, outcome):
     out = tmp_path / "result.json"
-    done = run_solve("--cause", cause, "--outcome", outcome, "--json", str(out))
+    done = run_solve("--cause", cause, "--outcome", outcome, "--json", str(out), cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert "constraints hold True | stable True" in done.stdout
     result = json.loads(out.read_text())
@@ -99,7 +101,7 @@ def test_solve_json_is_self_contained_and_reverifies(paper_data_present, tmp_pat
     )
 
 
-def test_solve_json_to_stdout_keeps_summary_on_stderr(paper_data_present):
+def test_solve_json_to_stdout_keeps_summary_on_stderr():
     done = run_solve("--cause", "rotor", "--online-from", "12", "--json", "-")
     assert done.returncode == 0, done.stderr
     result = json.loads(done.stdout)
@@ -115,17 +117,25 @@ def test_solve_json_to_stdout_keeps_summary_on_stderr(paper_data_present):
         (["--horizon", "0"], "horizon"),
     ],
 )
-def test_bad_input_gives_a_one_line_error(paper_data_present, args, message):
+def test_bad_input_gives_a_one_line_error(args, message):
     done = run_solve(*args)
     assert done.returncode == 2
     assert message in done.stderr and "Traceback" not in done.stderr
 
 
-def test_solve_on_the_philadelphia_conops_uses_its_city_settings():
-    if not (data_root() / "philadelphia").is_dir():
-        pytest.skip("Philadelphia data not present")
+def test_solve_uses_the_data_dir_when_given(data_dir, tmp_path):
+    with_csv = run_solve("--json", "-", data_dir=data_dir)
+    embedded = run_solve("--json", "-")
+    assert with_csv.returncode == embedded.returncode == 0, with_csv.stderr + embedded.stderr
+    grids = [json.loads(done.stdout)["problem"]["map"] for done in (with_csv, embedded)]
+    assert grids[0]["values"] == grids[1]["values"] and grids[0]["name"] == "paper"
+    empty = run_solve(data_dir=tmp_path)
+    assert empty.returncode == 2 and "pop_density.csv: no such file" in empty.stderr
+
+
+def test_solve_on_the_philadelphia_conops_uses_its_city_settings(data_dir):
     done = run_solve("--conops", "philadelphia", "--cause", "wind", "--outcome", "person",
-                     "--online-from", "5", "--json", "-")  # fmt: skip
+                     "--online-from", "5", "--json", "-", data_dir=data_dir)  # fmt: skip
     assert done.returncode == 0, done.stderr
     result = json.loads(done.stdout)
     problem = result["problem"]

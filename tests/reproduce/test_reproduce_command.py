@@ -1,4 +1,5 @@
-"""``prreach-gcs reproduce`` end to end on the paper's grids (two trials), and its helpers."""
+"""``prreach-gcs reproduce`` end to end on the paper's grids (two trials, the package's embedded
+copy), and its helpers."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ OUTCOMES = ("person", "building")
 
 
 @pytest.fixture(scope="module")
-def paper_run(tmp_path_factory, data_dir):
+def paper_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce")
     code = main(
         ["reproduce", "--out", str(out), "--trials", "2", "--map", "paper", "--workers", "1"]
@@ -62,7 +63,7 @@ def test_prr_is_never_riskier_than_its_fallback(paper_run):
             assert online["mean_offline_risk_to_go"] <= online["mean_lqr_risk_to_go"] * (1 + 1e-9)
 
 
-def test_trial_draws_are_reproducible_and_inside_x0(data_dir):
+def test_trial_draws_are_reproducible_and_inside_x0():
     sc = scenario("paper")
     first, again = trial_draws(sc, 50, seed=7), trial_draws(sc, 50, seed=7)
     starts = np.array([start for start, _ in first])

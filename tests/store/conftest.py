@@ -1,7 +1,9 @@
-"""Store fixtures: SQLite always; the real PostgreSQL server when one answers.
+"""Store fixtures: SQLite always; the real PostgreSQL server too when one answers at the
+default URL, or always when ``PRREACH_TEST_POSTGRES_URL`` names one (then an unreachable server
+fails the tests). Without a server the tests marked ``postgres`` are deselected at collection,
+with the reason printed: they are not run, and not counted as skipped passes.
 
 PostgreSQL runs share one database, so each test gets its own schema, dropped afterwards.
-``PRREACH_TEST_POSTGRES_URL`` overrides the server's URL.
 """
 
 from __future__ import annotations
@@ -17,9 +19,8 @@ import sqlalchemy
 
 from prreach_gcs.store import Store, create_store
 
-POSTGRES_URL = os.environ.get(
-    "PRREACH_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
-)
+POSTGRES_ENV = "PRREACH_TEST_POSTGRES_URL"
+POSTGRES_URL = os.environ.get(POSTGRES_ENV, "postgresql+psycopg://postgres@127.0.0.1:5432/test")
 
 
 def postgres_unavailable_reason() -> str | None:
@@ -51,9 +52,6 @@ def opener(kind: str, tmp_path: Path) -> Iterator[StoreFactory]:
     if kind == "sqlite":
         url, schema = f"sqlite:///{tmp_path / 'prreach.db'}", None
     else:
-        reason = postgres_unavailable_reason()
-        if reason:
-            pytest.skip(reason)
         url, schema = POSTGRES_URL, f"prreach_test_{uuid.uuid4().hex[:12]}"
 
     def factory() -> Store:
@@ -68,6 +66,17 @@ def opener(kind: str, tmp_path: Path) -> Iterator[StoreFactory]:
             store.dispose()
         if schema is not None:
             drop_schema(schema)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    wanted = [item for item in items if item.get_closest_marker("postgres")]
+    reason = None if POSTGRES_ENV in os.environ or not wanted else postgres_unavailable_reason()
+    if reason:
+        config.hook.pytest_deselected(items=wanted)
+        items[:] = [item for item in items if not item.get_closest_marker("postgres")]
+        config.issue_config_time_warning(
+            pytest.PytestWarning(f"{len(wanted)} PostgreSQL tests deselected: {reason}"), 2
+        )
 
 
 @pytest.fixture(params=["sqlite", pytest.param("postgresql", marks=pytest.mark.postgres)])
