@@ -39,7 +39,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="reproduce the paper's Tables I-III and Figures 1-2 (paper grids, Philadelphia)",
         description=__doc__.splitlines()[0],
     )
-    parser.add_argument("--out", required=True, type=Path, help="output directory")
+    parser.add_argument(
+        "--out", type=Path, default=Path("reproduction"), help="output directory (reproduction)"
+    )
     parser.add_argument("--trials", type=int, default=100, help="experiment-2 flights (100)")
     parser.add_argument("--map", choices=[*MAPS, "all"], default="all", help="maps (all)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the trial draws")

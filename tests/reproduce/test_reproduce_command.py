@@ -4,63 +4,103 @@ copy), and its helpers."""
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from prreach_gcs.cli import main
 from prreach_gcs.engine.hazard import GridMap
+from prreach_gcs.maps.registry import DATA_ENV
 from prreach_gcs.reproduce import loss_of_control_per_step, scaled, scenario, trial_draws
 
 CAUSES = ("rotor", "sensor", "wind")
 OUTCOMES = ("person", "building")
 
 
-@pytest.fixture(scope="module")
-def paper_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("reproduce")
-    code = main(
-        ["reproduce", "--out", str(out), "--trials", "2", "--map", "paper", "--workers", "1"]
+def reproduce(cwd: Path, name: str, data_dir: Path | None = None) -> Path:
+    """``prreach-gcs reproduce --map NAME --trials 2`` in a fresh process in ``cwd``, with
+    ``data_dir`` as its data directory (none: the package's own data); its output directory."""
+    env = {k: v for k, v in os.environ.items() if k != DATA_ENV}
+    if data_dir is not None:
+        env[DATA_ENV] = str(data_dir)
+    command = [sys.executable, "-m", "prreach_gcs.cli", "reproduce", "--map", name]
+    done = subprocess.run(
+        [*command, "--trials", "2", "--workers", "1"],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=280,
+        check=False,
     )
-    return code, out
+    assert done.returncode == 0, done.stderr
+    return cwd / "reproduction"  # the default --out
 
 
-def test_writes_results_tables_and_figures(paper_run):
-    code, out = paper_run
-    assert code == 0
-    results = json.loads((out / "results.json").read_text())
-    paper = results["paper"]
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory) -> Path:
+    """The command as a new user types it: no data directory, default output directory."""
+    return reproduce(tmp_path_factory.mktemp("paper"), "paper")
+
+
+@pytest.fixture(scope="module")
+def philadelphia_run(tmp_path_factory, data_dir) -> Path:
+    return reproduce(tmp_path_factory.mktemp("philadelphia"), "philadelphia", data_dir)
+
+
+def assert_results_complete(results: dict) -> None:
     for cause in CAUSES:
         for outcome in OUTCOMES:
             assert {"risk_reduction_pct", "distance_increase_pct"} <= set(
-                paper["offline"][cause][outcome]
+                results["offline"][cause][outcome]
             )
             assert {
                 "offline_risk_reduction_pct",
                 "online_risk_reduction_pct",
                 "offline_distance_increase_pct",
                 "online_distance_increase_pct",
-            } <= set(paper["online"][cause][outcome])
-            assert set(paper["runtime_s"][cause][outcome]) == {"mean", "max", "std"}
-    tables = (out / "tables.md").read_text()
-    assert "Table I" in tables and "Table II" in tables and "Table III" in tables
-    assert "23.55" in tables  # the paper's figure beside ours
-    for name in ("fig1_paper.png", "fig2_paper.png"):
-        assert (out / name).stat().st_size > 20_000
+            } <= set(results["online"][cause][outcome])
+            assert set(results["runtime_s"][cause][outcome]) == {"mean", "max", "std"}
 
 
-def test_prr_is_never_riskier_than_its_fallback(paper_run):
-    _, out = paper_run
-    paper = json.loads((out / "results.json").read_text())["paper"]
+def assert_prr_never_riskier_than_its_fallback(results: dict) -> None:
     for cause in CAUSES:
         for outcome in OUTCOMES:
-            offline = paper["offline"][cause][outcome]
+            offline = results["offline"][cause][outcome]
             assert offline["prr_risk"] <= offline["lqr_risk"] * (1 + 1e-9)
-            online = paper["online"][cause][outcome]
+            online = results["online"][cause][outcome]
             assert online["mean_online_risk_to_go"] <= online["mean_offline_risk_to_go"] * (
                 1 + 1e-9
             )
             assert online["mean_offline_risk_to_go"] <= online["mean_lqr_risk_to_go"] * (1 + 1e-9)
+
+
+def test_writes_results_tables_and_figures(paper_run):
+    assert_results_complete(json.loads((paper_run / "results.json").read_text())["paper"])
+    tables = (paper_run / "tables.md").read_text()
+    assert "Table I" in tables and "Table II" in tables and "Table III" in tables
+    assert "23.55" in tables  # the paper's figure beside ours
+    for name in ("fig1_paper.png", "fig2_paper.png"):
+        assert (paper_run / name).stat().st_size > 20_000
+
+
+def test_prr_is_never_riskier_than_its_fallback(paper_run):
+    assert_prr_never_riskier_than_its_fallback(
+        json.loads((paper_run / "results.json").read_text())["paper"]
+    )
+
+
+def test_philadelphia_reproduction_on_the_real_maps(philadelphia_run):
+    results = json.loads((philadelphia_run / "results.json").read_text())
+    assert set(results) == {"philadelphia"}
+    assert_results_complete(results["philadelphia"])
+    assert_prr_never_riskier_than_its_fallback(results["philadelphia"])
+    for name in ("fig1_philadelphia.png", "fig2_philadelphia.png"):
+        assert (philadelphia_run / name).stat().st_size > 20_000
 
 
 def test_trial_draws_are_reproducible_and_inside_x0():
