@@ -87,6 +87,12 @@ FULL = DataSet(
 DATA_SETS = [data for data in (FIXTURE, FULL) if (data.root / "philadelphia").is_dir()]
 
 
+def pytest_report_header() -> str:
+    if FULL in DATA_SETS:
+        return f"data sets: fixture ({FIXTURE.root}) and full ({FULL.root})"
+    return f"data sets: fixture ({FIXTURE.root}) only; no full data at {FULL.root}"
+
+
 @pytest.fixture(scope="session", params=DATA_SETS, ids=lambda data: data.name)
 def data(request) -> DataSet:
     return request.param
