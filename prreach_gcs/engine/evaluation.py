@@ -14,8 +14,10 @@ A gain set carries one of three claims (:class:`Claim`), always about the exact 
 * ``none``: neither; such a set is never flown.
 
 A step whose nominal flight is off the map has ``r_k = 0``; the threshold is floored at
-:data:`THRESHOLD_FLOOR` times the largest threshold, so "off the map" means "off it up to one
-part in a million of the peak step risk", a figure every result states.
+:data:`THRESHOLD_FLOOR` times the largest threshold, so where the normal flight is off the map
+the hazard flight may carry at most a thousandth of the peak step risk (a figure every result
+states).  Exactly zero would ask the reach set to stay wholly off the map near its edge, a
+constraint with no slope to follow where the set touches it.
 """
 
 from __future__ import annotations
@@ -54,7 +56,7 @@ __all__ = [
 # rounding; 1e-9 of the thresholds' scale is rounding, not slack.
 ROUNDING = 1e-9
 # Floor of a threshold, relative to the largest one (see the module docstring).
-THRESHOLD_FLOOR = 1e-6
+THRESHOLD_FLOOR = 1e-3
 
 
 class Claim(StrEnum):

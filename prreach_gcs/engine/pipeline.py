@@ -14,9 +14,15 @@ exact map (:mod:`prreach_gcs.engine.evaluation`).  The gap is closed by an outer
    capped at the reference gains' surrogate risks);
 3. after each solve the flown gains are evaluated exactly; every step whose exact risk ``e_k``
    exceeds ``r_k`` has its surrogate threshold lowered by the factor ``r_k / e_k`` (see
-   :func:`_tightened`), and the problem is solved again from those gains, until the exact risks
-   hold, the surrogate problem is infeasible, :data:`MAX_ROUNDS` rounds are spent or the time
-   budget is.
+   :func:`_tightened`), and the problem is solved again from those gains; a run that stopped
+   short of its own constraints is restarted from its least-violating iterate instead; until
+   the exact risks hold, a round gets no closer, :data:`MAX_ROUNDS` rounds are spent or the
+   time budget is.
+
+Grids give exact gradients, so on a grid the optimiser first works on the exact map itself
+(thresholds and constraints are then one and the same), and the surrogate rounds follow only if
+that fails.  Every plan starts from the reference gains and from the nominal LQR, the closer to
+the exact thresholds first.
 
 The result carries a :class:`~prreach_gcs.engine.evaluation.Claim`: ``meets_thresholds`` (the
 guarantee), else ``improves_on_current`` for the least-violating gains found when their exact
@@ -58,8 +64,8 @@ from prreach_gcs.engine.zonotope import Zonotope
 
 __all__ = ["MAX_ROUNDS", "FitSettings", "PrrCase", "PrrResult", "shared_fit_domain"]
 
-# Outer rounds of surrogate solve + exact check; the paper grids need at most ~4.
-MAX_ROUNDS = 8
+# Optimiser runs of one pipeline solve, across integrands, starts, restarts and tightenings.
+MAX_ROUNDS = 12
 
 
 @dataclass(frozen=True)
@@ -412,22 +418,26 @@ class _Search:
         self, plan: str, integrand: PolygonIntegrand, K: np.ndarray, baseline: GainEvaluation
     ) -> bool:
         """Rounds from ``K`` on ``integrand`` until the thresholds hold (True) or not."""
-        bounds: np.ndarray | None = self.thresholds
+        bounds = self.thresholds
         if plan == "surrogate":
             # First the paper's problem on the surrogate: its own nominal thresholds, capped
             # at the reference gains' surrogate risks.
             case = self.case
             nominal = nominal_thresholds(case.nominal_model, case.conops, case.K_nominal, integrand)
             bounds = np.minimum(nominal, baseline.step_risk)
-        while bounds is not None and not self.out_of_time():
+        best_excess = np.inf
+        while not self.out_of_time():
             last = self._round(plan, integrand, K, bounds)
             self.rounds.append(last)
             if last.check.meets_thresholds:
                 return True
-            if not last.solution.constraints_hold:
-                return False  # the integrand's problem cannot be tightened further
-            bounds = _tightened(bounds, last.flown, self.thresholds, last.check, self.reaction)
-            K = last.solution.K
+            if last.check.worst_excess >= best_excess:
+                return False  # no closer than the previous round
+            best_excess, K = last.check.worst_excess, last.solution.K
+            if last.solution.constraints_hold:  # the integrand's problem held: tighten it
+                bounds = _tightened(bounds, last.flown, self.thresholds, last.check, self.reaction)
+            # else SLSQP stopped short (a failed line search, a stall): restart it from its
+            # least-violating iterate with a fresh Hessian, as long as that gets closer.
         return False
 
     @property

@@ -31,7 +31,7 @@ def independent_exact_step_risks(result: dict) -> np.ndarray:
     problem = result["problem"]
     A, B, Bw = (np.array(problem[k]) for k in ("A", "B", "Bw"))
     D = A - B @ np.array(result["K"])
-    N = problem["risk_period_steps"]
+    N = problem["disturbance_model"]["model_steps_per_gust"]  # one gust held N model steps
     phi = np.linalg.matrix_power(D, N)
     gamma = sum(np.linalg.matrix_power(D, i) for i in range(N)) @ Bw
     X0 = problem["X0"]
@@ -50,8 +50,10 @@ def independent_exact_step_risks(result: dict) -> np.ndarray:
         if W is not None:
             c = c + gamma @ np.array(W["center"])
             G = np.hstack([G, gamma @ np.array(W["generators"]).T])
-        corners = np.array(np.meshgrid(*[[-1, 1]] * G.shape[1])).reshape(G.shape[1], -1).T
-        points = c[:2] + ref[k] + corners @ G[:2].T if G.shape[1] <= 12 else None
+        points = None
+        if G.shape[1] <= 12:
+            corners = np.array(np.meshgrid(*[[-1, 1]] * G.shape[1])).reshape(G.shape[1], -1).T
+            points = c[:2] + ref[k] + corners @ G[:2].T
         if points is None:  # too many generators to enumerate: hull of the signed-sum walk
             from prreach_gcs.engine.zonotope import zonotope_polygon
 
@@ -68,7 +70,9 @@ def independent_exact_step_risks(result: dict) -> np.ndarray:
     return np.array(risks)
 
 
-@pytest.mark.parametrize(("cause", "outcome"), [("rotor", "person"), ("sensor", "building")])
+@pytest.mark.parametrize(
+    ("cause", "outcome"), [("rotor", "person"), ("sensor", "building"), ("wind", "person")]
+)
 def test_solve_json_is_self_contained_and_reverifies(tmp_path, cause, outcome):
     out = tmp_path / "result.json"
     done = run_solve("--cause", cause, "--outcome", outcome, "--json", str(out), cwd=tmp_path)
@@ -96,12 +100,13 @@ def test_solve_json_is_self_contained_and_reverifies(tmp_path, cause, outcome):
     tolerance = result["verification"]["rounding_tolerance"]
     exact = np.array(result["steps"]["exact_risk"])
     assert np.all(exact <= np.array(result["thresholds"]) + tolerance)
+    rederived = independent_exact_step_risks(result)
+    np.testing.assert_allclose(rederived, result["prr"]["step_risk_exact"], rtol=1e-8, atol=1e-12)
+    # The per-step exact margins, and the claim they support, follow from the JSON alone.
     np.testing.assert_allclose(
-        independent_exact_step_risks(result),
-        result["prr"]["step_risk_exact"],
-        rtol=1e-8,
-        atol=1e-12,
+        result["steps"]["exact_margin"], np.array(result["thresholds"]) - rederived, atol=1e-12
     )
+    assert result["claim"] == "meets_thresholds" and result["verification"]["on"] == "exact map"
 
 
 def test_solve_json_to_stdout_keeps_summary_on_stderr():

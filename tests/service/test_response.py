@@ -45,9 +45,12 @@ class FakeSolved:
     cause: Cause
     verified: bool
     K: np.ndarray = field(default_factory=lambda: ONLINE_K)
+    claimed: Claim | None = None
 
     @property
     def claim(self) -> Claim:
+        if self.claimed is not None:
+            return self.claimed
         return Claim.MEETS_THRESHOLDS if self.verified else Claim.NONE
 
     @property
@@ -63,12 +66,15 @@ class FakePlanner:
     config: AssessmentConfig = field(default_factory=AssessmentConfig)
     K_nom: np.ndarray = field(default_factory=lambda: np.zeros((4, 12)))
     report_delay_s: float = 0.0
+    claim: Claim | None = None
+    requests: list[dict] = field(default_factory=list)
 
-    def solve(self, cause, **_):
+    def solve(self, cause, **request):
+        self.requests.append(request)
         time.sleep(self.delay_s)
         if self.error:
             raise self.error
-        return FakeSolved(cause, self.verified)
+        return FakeSolved(cause, self.verified, claimed=self.claim)
 
     def risk_to_go(self, cause, K, **_):
         time.sleep(self.report_delay_s)
@@ -274,3 +280,32 @@ def test_the_rest_of_flight_report_never_holds_up_the_response(store):
     assert took_s < 0.3, f"respond() waited for the report ({took_s:.2f} s)"
     (report,) = store.events(kinds=[EventKind.RISK_TO_GO])
     assert (report.details["before"], report.details["after"]) == pytest.approx((3e-4, 1e-4))
+
+
+def test_a_set_that_only_improves_on_the_fallback_is_flown_under_that_claim(store):
+    planner = FakePlanner(verified=False, claim=Claim.IMPROVES_ON_CURRENT)
+    outcome = respond(store, planner, FakeVehicle())
+    assert EventKind.FALLBACK_UPLOADED not in kinds(store)
+    assert outcome.active_origin is GainOrigin.ONLINE
+    (gain_set,) = store.gain_sets()
+    assert gain_set.details["claim"] == "improves_on_current"
+    for kind in (EventKind.SOLVE_FINISHED, EventKind.UPLOADED, EventKind.VERIFIED):
+        assert store.events(kinds=[kind])[0].details["claim"] == "improves_on_current"
+    # "Current" is what would fly without the online set: the fallback.
+    (request,) = planner.requests
+    assert np.array_equal(request["K_current"], OFFLINE_K)
+
+
+def test_the_solver_gets_the_deadline_as_its_anytime_budget(store):
+    planner = FakePlanner()
+    respond(store, planner, FakeVehicle(), deadline_s=0.1)
+    (request,) = planner.requests
+    assert 0.0 < request["time_budget_s"] <= 0.1
+
+
+def test_fallback_records_name_their_claim(store):
+    respond(store, FakePlanner(verified=False), FakeVehicle())
+    (gain_set,) = store.gain_sets()
+    assert gain_set.origin is GainOrigin.OFFLINE and gain_set.details["claim"] == "none"
+    uploaded = store.events(kinds=[EventKind.FALLBACK_UPLOADED])[0]
+    assert uploaded.details["claim"] == "none"  # this responder was given no claim for it
