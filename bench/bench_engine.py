@@ -14,6 +14,7 @@ import argparse
 import json
 import platform
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -47,25 +48,33 @@ def setup(horizon: int = 25):
     return cases, surrogates, paper.maps
 
 
-def online_solves(cases, surrogates, maps, n: int, rng: np.random.Generator) -> dict:
+def online_solves(cases, surrogates, maps, n: int, rng: np.random.Generator, budget_s: float):
     """``n`` online solves per cause x outcome from random initial states and onset steps,
-    through the pipeline (its whole time: thresholds, rounds, exact checks)."""
+    through the pipeline as the service runs it: from and close to the cause's offline set
+    (which is also the fallback they must not be worse than), on an anytime budget.  Times are
+    the pipeline's whole (thresholds, rounds, exact checks)."""
     out = {}
     for cause, case in cases.items():
         for outcome, surrogate in surrogates.items():
+            offline = case.solve(maps[outcome], surrogate=surrogate)
+            around = replace(case, K_reference=offline.K)
             times, claims = [], {claim.value: 0 for claim in Claim}
             for _ in tqdm(range(n), desc=f"online {cause.value}/{outcome}", leave=False):
                 x0 = case.conops.initial_set.sample(1, rng)[0]
                 onset = int(rng.integers(0, case.conops.horizon))
                 state = case.nominal_state_at(x0, onset)
                 current = state_set(state, ONLINE_POSITION_HALF_WIDTH)
-                solution = case.from_step(onset, current).solve(maps[outcome], surrogate=surrogate)
+                solution = around.from_step(onset, current).solve(
+                    maps[outcome], surrogate=surrogate, K_current=offline.K,
+                    time_budget_s=budget_s,
+                )  # fmt: skip
                 times.append(solution.solve_time_s)
                 claims[solution.claim.value] += 1
             out[f"{cause.value}/{outcome}"] = {
                 **stats(times),
                 "verified": claims[Claim.MEETS_THRESHOLDS.value],
                 "claims": claims,
+                "offline_claim": offline.claim.value,
             }
     return out
 
@@ -149,6 +158,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--solves", type=int, default=100, help="online solves per cause x outcome")
     parser.add_argument("--quick", action="store_true", help="few repeats, for a smoke run")
+    parser.add_argument(
+        "--budget", type=float, default=0.4, help="online solves' anytime budget (s)"
+    )
     parser.add_argument("--out", default="bench/results/engine.json")
     args = parser.parse_args()
     rng = np.random.default_rng(2026)
@@ -165,7 +177,8 @@ def main() -> None:
             "period_steps": cases[Cause.ROTOR].conops.period_steps,
             "wind_model": WindModel().__dict__,
         },
-        "online": online_solves(cases, surrogates, maps, args.solves, rng),
+        "online_budget_s": args.budget,
+        "online": online_solves(cases, surrogates, maps, args.solves, rng, args.budget),
         "baseline": paper_style_baseline(cases, surrogates, maps, 1 if args.quick else 3),
         "risk_evaluations": risk_evaluations(cases, surrogates, 0.5 if args.quick else 2.0),
         "scaling": scaling(rng, repeats),
@@ -177,14 +190,19 @@ def main() -> None:
 
 
 def print_table(results: dict) -> None:
-    print("\nOnline PRR solves (paper CONOPS, T = 25, random x0 in X0 and onset step)")
     print(
-        f"{'cause/outcome':<18}{'n':>5}{'median ms':>11}{'p95 ms':>9}{'max ms':>9}{'verified':>10}"
+        "\nOnline PRR solves (paper CONOPS, T = 25, random x0 in X0 and onset step; from the "
+        f"offline set, budget {results['online_budget_s']} s; claims on the exact map)"
+    )
+    print(
+        f"{'cause/outcome':<18}{'n':>5}{'median ms':>11}{'p95 ms':>9}{'max ms':>9}"
+        f"{'meets':>7}{'improves':>10}{'none':>6}"
     )
     for key, s in results["online"].items():
+        c = s["claims"]
         print(
             f"{key:<18}{s['n']:>5}{s['median_ms']:>11.1f}{s['p95_ms']:>9.1f}{s['max_ms']:>9.1f}"
-            f"{s['verified']:>10}"
+            f"{c['meets_thresholds']:>7}{c['improves_on_current']:>10}{c['none']:>6}"
         )
     b = results["baseline"]
     print(
