@@ -408,8 +408,10 @@ class _Search:
     rounds: list[_Round] = field(default_factory=list)
 
     def out_of_time(self) -> bool:
+        """Whether to stop; one round always runs (with a spent budget the optimiser stops
+        after its first iteration), so there is always a result to judge."""
         spent = self.deadline is not None and time.perf_counter() >= self.deadline
-        return spent or len(self.rounds) >= self.max_rounds
+        return bool(self.rounds) and (spent or len(self.rounds) >= self.max_rounds)
 
     def met(self) -> bool:
         return any(r.check.meets_thresholds for r in self.rounds)
