@@ -24,8 +24,9 @@ import numpy as np
 
 from prreach_gcs.engine.hazard import GridMap, HazardMap
 from prreach_gcs.engine.surrogate import PolynomialSurrogate
-from prreach_gcs.maps import PAPER_CONOPS, PHILADELPHIA_CONOPS, NamedMap, fit_cached, load_map
-from prreach_gcs.maps.plot import draw_map, to_plot_xy
+from prreach_gcs.maps import NamedMap, fit_cached, load_map
+from prreach_gcs.report.maps import draw_map, to_plot_xy
+from prreach_gcs.scenarios import PAPER_CONOPS, PHILADELPHIA_CONOPS
 
 FIGURES = Path(__file__).resolve().parents[1] / "docs" / "figures"
 # The paper's CONOPS starts and ends off its map, so its surrogate must also be fitted over a

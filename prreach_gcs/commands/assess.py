@@ -146,7 +146,7 @@ def _write_outputs(
         else:
             Path(args.json).write_text(text + "\n", encoding="utf-8")
     if args.plot:
-        from prreach_gcs.service.plot import plot_assessment  # matplotlib only when asked
+        from prreach_gcs.report.assessment import plot_assessment  # matplotlib only when asked
 
         outcome = assessment.config.primary_outcome
         plot_assessment(assessment, named.maps[outcome], args.plot, outcome=outcome)

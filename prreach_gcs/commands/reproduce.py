@@ -20,14 +20,22 @@ from tqdm import tqdm
 
 from prreach_gcs.engine.dynamics import Cause
 from prreach_gcs.engine.errors import EngineError
-from prreach_gcs.maps.errors import MapDataError
-from prreach_gcs.reproduce import CAUSES, OUTCOMES, Prepared, cells_of, prepare, run_trial, scenario
-from prreach_gcs.reproduce_report import (
+from prreach_gcs.experiments.reproduce import (
+    CAUSES,
+    OUTCOMES,
+    Prepared,
+    cells_of,
+    prepare,
+    run_trial,
+    scenario,
+)
+from prreach_gcs.experiments.results import (
     figure_offline,
     figure_online,
     results_json,
     tables_markdown,
 )
+from prreach_gcs.maps.errors import MapDataError
 
 MAPS = ("paper", "philadelphia")
 _WORKER: dict[str, Prepared] = {}

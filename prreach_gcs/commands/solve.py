@@ -12,7 +12,7 @@ from typing import TextIO
 
 import numpy as np
 
-from prreach_gcs import __version__, reproduce
+from prreach_gcs import __version__
 from prreach_gcs.engine.dynamics import LQR_Q, LQR_R, PAPER_WIND, Cause, WindModel
 from prreach_gcs.engine.errors import EngineError
 from prreach_gcs.engine.hazard import Bounds, GridMap, HazardMap
@@ -26,6 +26,7 @@ from prreach_gcs.engine.problem import (
     position_box,
 )
 from prreach_gcs.engine.surrogate import FitReport, PolynomialSurrogate
+from prreach_gcs.experiments import reproduce
 from prreach_gcs.maps.cache import fit_cached
 from prreach_gcs.maps.errors import MapDataError
 from prreach_gcs.maps.registry import load_map
@@ -146,7 +147,7 @@ def _paper_problem(args: argparse.Namespace) -> _Problem:
 
 
 def _city_problem(args: argparse.Namespace) -> _Problem:
-    """The reproduction's Philadelphia scenario (``prreach_gcs.reproduce.scenario``)."""
+    """The reproduction's Philadelphia scenario (``prreach_gcs.experiments.reproduce.scenario``)."""
     if args.map != "paper":
         raise ValueError("--conops philadelphia flies on the Philadelphia maps; drop --map")
     sc = reproduce.scenario("philadelphia")

@@ -7,13 +7,6 @@ documented lambda models.  The numerics (maps, integrals, surrogates) live in
 
 from prreach_gcs.maps.bundle import MapBundle, load_bundle, save_bundle
 from prreach_gcs.maps.cache import default_cache_dir, fit_cached, fit_key
-from prreach_gcs.maps.conops import (
-    PAPER_CONOPS,
-    PHILADELPHIA_CONOPS,
-    ConopsSpec,
-    GeoConops,
-    philadelphia_conops,
-)
 from prreach_gcs.maps.errors import MapDataError
 from prreach_gcs.maps.geojson import FeatureSet, read_geojson
 from prreach_gcs.maps.grids import (
@@ -29,12 +22,8 @@ from prreach_gcs.maps.registry import MAP_NAMES, OUTCOMES, NamedMap, data_root, 
 __all__ = [
     "MAP_NAMES",
     "OUTCOMES",
-    "PAPER_CONOPS",
-    "PHILADELPHIA_CONOPS",
     "SORA_CRITICAL_AREA_1M_M2",
-    "ConopsSpec",
     "FeatureSet",
-    "GeoConops",
     "MapBundle",
     "MapDataError",
     "NamedMap",
@@ -51,7 +40,6 @@ __all__ = [
     "load_grid_npy",
     "load_map",
     "person_lambda",
-    "philadelphia_conops",
     "read_geojson",
     "save_bundle",
 ]

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from prreach_gcs.engine.dynamics import Cause
-from prreach_gcs.service.telemetry import (
+from prreach_gcs.link.telemetry import (
     EPH_UNKNOWN,
     ESTIMATOR_GPS_GLITCH,
     SENSOR_GPS,

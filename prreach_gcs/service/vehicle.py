@@ -35,6 +35,7 @@ from prreach_gcs.link import (
     upload_gain_set,
 )
 from prreach_gcs.link.gains import GAIN_ID_PARAM
+from prreach_gcs.link.telemetry import sample_from_message
 from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.mission import Home, Mission, MissionError, format_plan
 from prreach_gcs.service.arm import arm_decision
@@ -44,7 +45,6 @@ from prreach_gcs.service.hazards import HazardChange, HazardConfig, HazardDetect
 from prreach_gcs.service.online import OnlinePlanner
 from prreach_gcs.service.records import save_assessment
 from prreach_gcs.service.response import HazardResponder, VehicleState
-from prreach_gcs.service.telemetry import sample_from_message
 from prreach_gcs.store import EventKind, Store
 
 __all__ = ["ServiceConfig", "VehicleSession"]

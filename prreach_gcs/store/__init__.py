@@ -1,6 +1,6 @@
 """Persistence (SQLAlchemy 2): SQLite file by default, PostgreSQL by URL."""
 
-from prreach_gcs.store.engine import DEFAULT_URL, make_engine
+from prreach_gcs.store.database import DEFAULT_URL, make_engine
 from prreach_gcs.store.models import (
     Assessment,
     AssessmentRisk,

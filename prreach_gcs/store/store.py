@@ -19,7 +19,7 @@ import numpy as np
 from sqlalchemy import Engine, Select, select
 from sqlalchemy.orm import Session, sessionmaker
 
-from prreach_gcs.store.engine import DEFAULT_URL, make_engine
+from prreach_gcs.store.database import DEFAULT_URL, make_engine
 from prreach_gcs.store.models import (
     Assessment,
     AssessmentRisk,

@@ -9,8 +9,9 @@ import warnings
 import numpy as np
 import pytest
 
-from prreach_gcs.maps import PHILADELPHIA_CONOPS, load_map
+from prreach_gcs.maps import load_map
 from prreach_gcs.maps import philadelphia as phl
+from prreach_gcs.scenarios import PHILADELPHIA_CONOPS
 
 
 def test_default_map_loads_without_the_data_dir(tmp_path):

@@ -8,8 +8,7 @@ import pytest
 
 from prreach_gcs.engine.dynamics import Cause
 from prreach_gcs.link.endpoint import Message
-from prreach_gcs.service.hazards import Debouncer, HazardConfig, HazardDetector
-from prreach_gcs.service.telemetry import (
+from prreach_gcs.link.telemetry import (
     ESTIMATOR_GPS_GLITCH,
     SENSOR_GPS,
     SENSOR_MOTOR_OUTPUTS,
@@ -20,6 +19,7 @@ from prreach_gcs.service.telemetry import (
     WindCov,
     sample_from_message,
 )
+from prreach_gcs.service.hazards import Debouncer, HazardConfig, HazardDetector
 
 ALL = SENSOR_GPS | SENSOR_MOTOR_OUTPUTS | 0x3  # gyro, accel too
 

@@ -19,7 +19,7 @@ from prreach_gcs.store import (
     Verdict,
     create_store,
 )
-from prreach_gcs.store.engine import database_url
+from prreach_gcs.store.database import database_url
 
 PLAN_TEXT = '{"fileType": "Plan", "mission": {"items": []}}'
 

@@ -9,7 +9,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
 from prreach_gcs.engine.hazard import Bounds, HazardMap
-from prreach_gcs.maps.plot import draw_map, to_plot_xy
+from prreach_gcs.report.maps import draw_map, to_plot_xy
 from prreach_gcs.service.assessment import MissionAssessment
 
 __all__ = ["plot_assessment"]

@@ -1,4 +1,4 @@
-"""Results, tables and figures of the reproduction (see :mod:`prreach_gcs.reproduce`).
+"""Results, tables and figures of the reproduction (see :mod:`prreach_gcs.experiments.reproduce`).
 
 ``results_json`` gives the issue's schema (plus the exact-integration figures beside the
 surrogate's); ``tables_markdown`` lays them out as the paper's Tables I-III with the paper's
@@ -19,8 +19,8 @@ from prreach_gcs.engine.dynamics import Cause
 from prreach_gcs.engine.optimize import GainEvaluation, evaluate_gain
 from prreach_gcs.engine.reach import Conops, Footprints
 from prreach_gcs.engine.risk import polygon_batch
-from prreach_gcs.maps.plot import draw_map, to_plot_xy
-from prreach_gcs.reproduce import CAUSES, OUTCOMES, Cell, Prepared, online_trial
+from prreach_gcs.experiments.reproduce import CAUSES, OUTCOMES, Cell, Prepared, online_trial
+from prreach_gcs.report.maps import draw_map, to_plot_xy
 
 __all__ = [
     "PAPER_TABLE_I",

@@ -42,8 +42,9 @@ from prreach_gcs.engine.problem import (
 )
 from prreach_gcs.engine.reach import Conops
 from prreach_gcs.engine.surrogate import FitReport, PolynomialSurrogate
-from prreach_gcs.maps import PAPER_CONOPS, NamedMap, fit_cached, load_map, philadelphia_conops
-from prreach_gcs.maps.conops import ConopsSpec
+from prreach_gcs.maps import NamedMap, fit_cached, load_map
+from prreach_gcs.scenarios import PAPER_CONOPS, philadelphia_conops
+from prreach_gcs.scenarios.conops import ConopsSpec
 
 __all__ = [
     "CAUSES",

@@ -1,0 +1,1 @@
+"""Every figure the product draws (matplotlib, Agg): maps, assessments, the reproduction."""
