@@ -239,7 +239,7 @@ def _result_json(
             "surrogate": surrogate.to_dict(),
             "surrogate_fit": fit.to_dict(),
             "lqr_weights": {"Q": np.diag(problem.Q).tolist(), "R": np.diag(problem.R).tolist()},
-            "decay_rate_s": case.decay_rate_s,
+            "decay_rate_s": case.decay_rate_per_s,
         },
         "K_lqr": case.K_lqr.tolist(),
         "K": solution.K.tolist(),

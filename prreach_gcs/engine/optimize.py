@@ -36,7 +36,7 @@ from prreach_gcs.engine.reach import Conops, Footprints, footprints, reach_opera
 from prreach_gcs.engine.risk import step_risk, step_risk_with_gradient, total_risk
 
 __all__ = [
-    "DEFAULT_DECAY_RATE_S",
+    "DEFAULT_DECAY_RATE_PER_S",
     "Form",
     "GainEvaluation",
     "GainSolution",
@@ -52,7 +52,7 @@ Form = Literal["k", "paper"]
 # Required closed-loop decay: every mode of D must shrink at least this fast (1/s), i.e.
 # spectral_radius(D) <= exp(-rate * dt).  Schur stability with a margin, so a solution on the
 # boundary is not "stable" by rounding.
-DEFAULT_DECAY_RATE_S = 0.1
+DEFAULT_DECAY_RATE_PER_S = 0.1
 # A step risk "holds" when p_k <= r_k + ROUNDING * scale.  Thresholds and risks come from
 # different computations (nominal LQR, the flown gains), so a step whose risk cannot change
 # (a footprint inside one uniform map cell) meets its threshold with equality only up to
@@ -363,7 +363,7 @@ def solve_prr(
     *,
     form: Form = "k",
     hazard_map: HazardMap | None = None,
-    decay_rate_s: float = DEFAULT_DECAY_RATE_S,
+    decay_rate_per_s: float = DEFAULT_DECAY_RATE_PER_S,
     K_start: np.ndarray | None = None,
     cap_at_baseline: bool = True,
     gradients: Literal["exact", "finite-difference"] = "exact",
@@ -423,7 +423,7 @@ def solve_prr(
         raise EngineError(
             f"reaction_steps must be in [0, {conops.horizon - 1}], got {reaction_steps}"
         )
-    rho_max = float(np.exp(-decay_rate_s * model.dt)) if model.dt else 1.0
+    rho_max = float(np.exp(-decay_rate_per_s * model.dt)) if model.dt else 1.0
     D0, directions = _parametrisation(form, model, K_ref)
     objective = _Objective(model, conops, integrand, D0, directions)
     baseline = evaluate_gain(model, conops, K_ref, integrand)

@@ -23,7 +23,7 @@ from prreach_gcs.engine.dynamics import (
 from prreach_gcs.engine.errors import EngineError
 from prreach_gcs.engine.hazard import Bounds, HazardMap
 from prreach_gcs.engine.optimize import (
-    DEFAULT_DECAY_RATE_S,
+    DEFAULT_DECAY_RATE_PER_S,
     Form,
     GainSolution,
     nominal_thresholds,
@@ -78,7 +78,7 @@ class PrrCase:
     conops: Conops
     K_lqr: np.ndarray  # the cause's LQR (what PRR stays close to)
     K_nominal: np.ndarray  # the nominal LQR (what defines the thresholds)
-    decay_rate_s: float = DEFAULT_DECAY_RATE_S  # required closed-loop decay (1/s)
+    decay_rate_per_s: float = DEFAULT_DECAY_RATE_PER_S  # required closed-loop decay (1/s)
 
     def thresholds(self, integrand: DifferentiableIntegrand) -> np.ndarray:
         return nominal_thresholds(self.nominal_model, self.conops, self.K_nominal, integrand)
@@ -98,7 +98,7 @@ class PrrCase:
             self.K_lqr,
             form=form,
             hazard_map=hazard_map,
-            decay_rate_s=self.decay_rate_s,
+            decay_rate_per_s=self.decay_rate_per_s,
         )
 
     def nominal_set_at(self, step: int) -> Zonotope:
@@ -154,7 +154,7 @@ class PrrCase:
             K_start=K_start,
             reaction_steps=reaction_steps,
             time_budget_s=time_budget_s,
-            decay_rate_s=self.decay_rate_s,
+            decay_rate_per_s=self.decay_rate_per_s,
         )
 
 

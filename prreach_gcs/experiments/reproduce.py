@@ -25,7 +25,7 @@ import numpy as np
 from prreach_gcs.engine.dynamics import LQR_Q, LQR_R, Cause, lqr_gain
 from prreach_gcs.engine.hazard import Bounds, GridMap, HazardMap, PolygonMap
 from prreach_gcs.engine.optimize import (
-    DEFAULT_DECAY_RATE_S,
+    DEFAULT_DECAY_RATE_PER_S,
     GainEvaluation,
     GainSolution,
     evaluate_gain,
@@ -81,7 +81,7 @@ CITY_PERIOD_STEPS = 240
 LOSS_OF_CONTROL_PER_H = 0.01
 # The slowest closed-loop mode of a 700 m linear regulation decays at ~0.05 /s; the engine's
 # 0.1 /s stability margin is meant for the paper's 2 s flight.  Require 0.02 /s (50 s).
-CITY_DECAY_RATE_S = 0.02
+CITY_DECAY_RATE_PER_S = 0.02
 # An online solve has a deadline: at most this many SLSQP iterations (7-20 ms each here), after
 # which an unverified result falls back to the offline gains, as the service's response does.
 ONLINE_MAX_ITERATIONS = 30
@@ -97,7 +97,7 @@ class Scenario:
     period_steps: int
     Q: np.ndarray
     R: np.ndarray
-    decay_rate_s: float
+    decay_rate_per_s: float
     degree: int = 3
 
     @property
@@ -116,7 +116,7 @@ def scenario(name: str, *, data_dir: str | None = None, degree: int = 3) -> Scen
             period_steps=PAPER_PERIOD_STEPS,
             Q=LQR_Q,
             R=LQR_R,
-            decay_rate_s=DEFAULT_DECAY_RATE_S,
+            decay_rate_per_s=DEFAULT_DECAY_RATE_PER_S,
             degree=degree,
         )
     if name == "philadelphia":
@@ -130,7 +130,7 @@ def scenario(name: str, *, data_dir: str | None = None, degree: int = 3) -> Scen
             period_steps=CITY_PERIOD_STEPS,
             Q=CITY_LQR_Q,
             R=LQR_R,
-            decay_rate_s=CITY_DECAY_RATE_S,
+            decay_rate_per_s=CITY_DECAY_RATE_PER_S,
             degree=degree,
         )
     raise ValueError(f"unknown reproduction map {name!r}; choose 'paper' or 'philadelphia'")
@@ -166,7 +166,7 @@ def cases(sc: Scenario, start_xy: np.ndarray | None = None) -> dict[Cause, PrrCa
             case,
             K_lqr=lqr_gain(case.model, sc.Q, sc.R),
             K_nominal=lqr_gain(case.nominal_model, sc.Q, sc.R),
-            decay_rate_s=sc.decay_rate_s,
+            decay_rate_per_s=sc.decay_rate_per_s,
         )
     return out
 
@@ -220,7 +220,7 @@ def offline_solution(
         case.thresholds(surrogate),
         case.K_lqr,
         hazard_map=hazard_map,
-        decay_rate_s=sc.decay_rate_s,
+        decay_rate_per_s=sc.decay_rate_per_s,
     )
 
 
@@ -247,7 +247,7 @@ def online_trial(
         case.K_lqr,
         hazard_map=hazard_map,
         K_start=K_offline,
-        decay_rate_s=sc.decay_rate_s,
+        decay_rate_per_s=sc.decay_rate_per_s,
         max_iterations=ONLINE_MAX_ITERATIONS,
     )
     return TrialOutcome(

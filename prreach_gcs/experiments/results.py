@@ -135,7 +135,7 @@ def results_json(prep: Prepared, cells: Sequence[Cell]) -> dict:
         "risk_period_s": sc.period_steps * 0.01,
         "lqr_Q_diag": np.diag(sc.Q).tolist(),
         "lqr_R_diag": np.diag(sc.R).tolist(),
-        "decay_rate_s": sc.decay_rate_s,
+        "decay_rate_s": sc.decay_rate_per_s,
         "surrogate_degree": sc.degree,
         "fit_domain": list(prep.domain),
         "surrogate_fit": {outcome: fit.to_dict() for outcome, fit in prep.fits.items()},
