@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from prreach_gcs.domain import MODEL_DT_S as DT_S  # the simulator steps at the model's rate
 from prreach_gcs.engine.dynamics import (
     N_STATES,
     Cause,
@@ -30,7 +31,6 @@ from prreach_gcs.engine.dynamics import (
 
 __all__ = ["DT_S", "GainCheck", "Vehicle"]
 
-DT_S = 0.01
 _FAULT_CAUSES = (Cause.ROTOR, Cause.SENSOR)
 
 

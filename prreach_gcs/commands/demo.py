@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 from prreach_gcs.commands.serve import format_event
+from prreach_gcs.domain import OUTCOMES
 from prreach_gcs.link import CommandClient, LinkError, MavlinkEndpoint, MissionClient, ParamClient
 from prreach_gcs.link.commands import wait_for
 from prreach_gcs.maps.registry import load_map, project_root
@@ -58,7 +59,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--threshold", type=float, default=AssessmentConfig().threshold)
     parser.add_argument(
         "--outcome",
-        choices=["person", "building"],
+        choices=[o.value for o in OUTCOMES],
         default="building",
         help="outcome whose gain sets are flown (building: the larger risk in Center City)",
     )

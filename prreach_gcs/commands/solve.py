@@ -3,38 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import sys
-from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TextIO
 
-import numpy as np
-
-from prreach_gcs import __version__
-from prreach_gcs.engine.dynamics import LQR_Q, LQR_R, PAPER_WIND, Cause, WindModel
-from prreach_gcs.engine.errors import EngineError
-from prreach_gcs.engine.hazard import Bounds, GridMap, HazardMap
-from prreach_gcs.engine.optimize import GainSolution
-from prreach_gcs.engine.problem import (
-    PAPER_HORIZON,
-    PAPER_PERIOD_STEPS,
-    PrrCase,
-    build_case,
-    footprint_bounds,
-    position_box,
-)
-from prreach_gcs.engine.surrogate import FitReport, PolynomialSurrogate
-from prreach_gcs.experiments import reproduce
-from prreach_gcs.maps.cache import fit_cached
-from prreach_gcs.maps.errors import MapDataError
-from prreach_gcs.maps.registry import load_map
-
-PAPER_START = (5.5, 6.0)
-PAPER_HALF_WIDTH = 1.0
-PAPER_TARGET = (0.0, 0.0)
-HAZARD_CAUSES = (Cause.ROTOR, Cause.SENSOR, Cause.WIND)
+from prreach_gcs.domain import HAZARD_CAUSES, OUTCOMES, Outcome
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -54,8 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--outcome",
-        choices=["person", "building"],
-        default="person",
+        choices=[o.value for o in OUTCOMES],
+        default=Outcome.PERSON.value,
         help="hazard outcome map (default: person)",
     )
     parser.add_argument(
@@ -85,11 +58,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="k",
         help="optimise K (48 unknowns, default) or the paper's D (144)",
     )
-    parser.add_argument("--horizon", type=int, help=f"risk steps T (paper: {PAPER_HORIZON})")
+    parser.add_argument("--horizon", type=int, help="risk steps T (default: the scenario's)")
     parser.add_argument(
         "--period-steps",
         type=int,
-        help=f"100 Hz model steps per risk step (paper: {PAPER_PERIOD_STEPS})",
+        help="100 Hz model steps per risk step (default: the scenario's)",
     )
     parser.add_argument("--degree", type=int, default=3, help="surrogate polynomial degree")
     parser.add_argument("--json", metavar="PATH", help="write the result as JSON ('-' = stdout)")
@@ -97,178 +70,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from prreach_gcs.engine.errors import EngineError
+    from prreach_gcs.experiments.solve import SolveRequest, run_solve, summary
+
+    options = {k: v for k, v in vars(args).items() if k not in ("command", "func", "json")}
     try:
-        problem = _paper_problem(args) if args.conops == "paper" else _city_problem(args)
-        case = problem.cases[Cause(args.cause)]
-        # One fit domain for every cause, so that all causes are scored by the same surrogate.
-        surrogate, fit = fit_cached(problem.hazard_map, degree=args.degree, domain=problem.domain)
-        solution = _solve(case, surrogate, problem.hazard_map, args)
-    except (EngineError, MapDataError, ValueError, OSError) as error:
+        outcome = run_solve(SolveRequest(**options))
+    except (EngineError, ValueError, OSError) as error:
         print(f"prreach-gcs solve: error: {error}", file=sys.stderr)
         return 2
-    result = _result_json(case, solution, surrogate, fit, problem, args)
-    _print_summary(result, solution, sys.stderr if args.json == "-" else sys.stdout)
+    print(summary(outcome.document, outcome.solution),
+          file=sys.stderr if args.json == "-" else sys.stdout)  # fmt: skip
     if args.json:
-        text = json.dumps(result, indent=1)
+        text = json.dumps(outcome.document, indent=1)
         if args.json == "-":
             print(text)
         else:
             Path(args.json).write_text(text + "\n", encoding="utf-8")
-    return 0 if solution.verified else 1
-
-
-@dataclass(frozen=True)
-class _Problem:
-    """What a solve runs on: one case per cause, the outcome's map and the fit domain."""
-
-    cases: dict[Cause, PrrCase]
-    hazard_map: HazardMap
-    map_info: dict
-    domain: Bounds
-    Q: np.ndarray
-    R: np.ndarray
-
-
-def _paper_problem(args: argparse.Namespace) -> _Problem:
-    hazard_map, map_info = _load_outcome_map(args.map, args.outcome)
-    cases = {
-        cause: build_case(
-            cause,
-            position_box(np.array(PAPER_START), PAPER_HALF_WIDTH),
-            np.array(PAPER_TARGET),
-            horizon=PAPER_HORIZON if args.horizon is None else args.horizon,
-            period_steps=PAPER_PERIOD_STEPS if args.period_steps is None else args.period_steps,
-        )
-        for cause in HAZARD_CAUSES
-    }
-    return _Problem(
-        cases, hazard_map, map_info, footprint_bounds(list(cases.values())), LQR_Q, LQR_R
-    )
-
-
-def _city_problem(args: argparse.Namespace) -> _Problem:
-    """The reproduction's Philadelphia scenario (``prreach_gcs.experiments.reproduce.scenario``)."""
-    if args.map != "paper":
-        raise ValueError("--conops philadelphia flies on the Philadelphia maps; drop --map")
-    sc = reproduce.scenario("philadelphia")
-    sc = replace(
-        sc,
-        horizon=sc.horizon if args.horizon is None else args.horizon,
-        period_steps=sc.period_steps if args.period_steps is None else args.period_steps,
-    )
-    hazard_map = sc.named.maps[args.outcome]
-    map_info = {
-        "kind": type(hazard_map).__name__,
-        "sha256": hazard_map.content_hash(),
-        "name": sc.named.name,
-        "outcome": args.outcome,
-        "units": sc.named.units,
-        "values": "lambda times the probability of losing control in one risk step",
-    }
-    return _Problem(reproduce.cases(sc), hazard_map, map_info, reproduce.fit_domain(sc), sc.Q, sc.R)
-
-
-def _solve(
-    case: PrrCase, surrogate: PolynomialSurrogate, hazard_map: HazardMap, args: argparse.Namespace
-) -> GainSolution:
-    if args.online_from is None:
-        return case.solve_offline(surrogate, hazard_map, form=args.form)
-    current = case.nominal_set_at(args.online_from)
-    return case.solve_online(surrogate, args.online_from, current, hazard_map, form=args.form)
-
-
-def _load_outcome_map(spec: str, outcome: str) -> tuple[HazardMap, dict]:
-    named = load_map(spec)
-    if outcome not in named.maps:
-        raise MapDataError(f"map {spec!r} has no {outcome!r} layer (has {', '.join(named.maps)})")
-    hazard_map = named.maps[outcome]
-    if isinstance(hazard_map, GridMap):
-        info = {
-            "kind": "grid",
-            "extent": list(hazard_map.extent),
-            "values": hazard_map.values.tolist(),
-        }
-    else:
-        info = {
-            "kind": type(hazard_map).__name__,
-            "path": spec,
-            "sha256": hazard_map.content_hash(),
-        }
-    info.update({"name": named.name, "outcome": outcome, "units": named.units})
-    if Path(spec).is_file():
-        info["sha256_file"] = hashlib.sha256(Path(spec).read_bytes()).hexdigest()
-    return hazard_map, info
-
-
-def _result_json(
-    case: PrrCase,
-    solution: GainSolution,
-    surrogate: PolynomialSurrogate,
-    fit: FitReport,
-    problem: _Problem,
-    args: argparse.Namespace,
-) -> dict:
-    conops = case.conops
-    model = case.model
-    start = 0 if args.online_from is None else args.online_from
-    X0 = conops.initial_set if start == 0 else case.nominal_set_at(start)
-    return {
-        "engine_version": __version__,
-        "mode": "offline" if args.online_from is None else "online",
-        "online_from": args.online_from,
-        "cause": case.cause.value,
-        "outcome": args.outcome,
-        "form": args.form,
-        "problem": {
-            "A": model.A.tolist(),
-            "B": model.B.tolist(),
-            "Bw": model.Bw.tolist(),
-            "dt": model.dt,
-            "risk_period_steps": conops.period_steps,
-            "horizon": conops.horizon - start,
-            "coordinates": "tracking error x - x_ref; footprints are shifted by reference_xy",
-            "X0": X0.to_dict(),
-            "W": None if conops.disturbance is None else conops.disturbance.to_dict(),
-            "wind_m_s": list(PAPER_WIND) if conops.disturbance is not None else None,
-            "wind_model": WindModel().__dict__ if conops.disturbance is not None else None,
-            "target": conops.target_xy.tolist(),
-            "reference_xy": conops.reference_xy[start:].tolist(),
-            "conops": args.conops,
-            "map": problem.map_info,
-            "lambda": "the map's values are lambda (probability density of the outcome)",
-            "surrogate": surrogate.to_dict(),
-            "surrogate_fit": fit.to_dict(),
-            "lqr_weights": {"Q": np.diag(problem.Q).tolist(), "R": np.diag(problem.R).tolist()},
-            "decay_rate_s": case.decay_rate_per_s,
-        },
-        "K_lqr": case.K_lqr.tolist(),
-        "K": solution.K.tolist(),
-        "thresholds": solution.thresholds.tolist(),
-        "lqr": solution.baseline.to_dict(),
-        "prr": solution.result.to_dict(),
-        "solve_time_s": solution.solve_time_s,
-        "iterations": solution.iterations,
-        "evaluations": solution.evaluations,
-        "constraints_hold": solution.constraints_hold,
-        "stable": solution.stable,
-        "within_fit_domain": solution.within_domain,
-        "verified": solution.verified,
-        "worst_violation": solution.worst_violation,
-        "message": solution.explain(),
-    }
-
-
-def _print_summary(result: dict, solution: GainSolution, out: TextIO) -> None:
-    lqr, prr = result["lqr"], result["prr"]
-    lines = [
-        f"PRR-{result['mode']} | cause {result['cause']} | outcome {result['outcome']} | "
-        f"form {result['form']} | map {result['problem']['map']['name']}",
-        f"  risk (surrogate)   LQR {lqr['risk']:.4g}   PRR {prr['risk']:.4g}",
-        f"  risk (exact map)   LQR {lqr['risk_exact']:.4g}   PRR {prr['risk_exact']:.4g}",
-        f"  final distance     LQR {lqr['final_distance']:.3f}   PRR {prr['final_distance']:.3f}",
-        f"  constraints hold {result['constraints_hold']} | stable {result['stable']} "
-        f"(spectral radius {prr['spectral_radius']:.5f}) | {result['iterations']} iterations, "
-        f"{1000 * result['solve_time_s']:.1f} ms",
-        f"  {solution.explain()}",
-    ]
-    print("\n".join(lines), file=out)
+    return 0 if outcome.solution.verified else 1

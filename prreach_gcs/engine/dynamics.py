@@ -21,13 +21,13 @@ zonotope ``W``.  All models are discretised with a zero-order hold at ``dt = 0.0
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import StrEnum
 
 import control
 import numpy as np
 from scipy.linalg import expm
 
-from prreach_gcs.engine.errors import EngineError, check_matrix
+from prreach_gcs.domain import MODEL_DT_S, Cause
+from prreach_gcs.engine.errors import ArgumentError, check_matrix
 from prreach_gcs.engine.zonotope import Zonotope
 
 __all__ = [
@@ -57,15 +57,6 @@ X, Y, Z, PHI, THETA, PSI, U, V, W, P, Q, R = range(N_STATES)
 
 ROTOR_EFFECTIVENESS = 0.4  # paper: alpha_dr
 SENSOR_DRIFT = 0.6  # paper: alpha_se^x = alpha_se^y
-
-
-class Cause(StrEnum):
-    """Hazard causes of the paper, plus the nominal case."""
-
-    NONE = "none"
-    ROTOR = "rotor"
-    SENSOR = "sensor"
-    WIND = "wind"
 
 
 @dataclass(frozen=True)
@@ -124,7 +115,7 @@ def continuous_model(
 
 def discrete_model(
     cause: Cause | str = Cause.NONE,
-    dt: float = 0.01,
+    dt: float = MODEL_DT_S,
     params: VehicleParams | None = None,
 ) -> LinearModel:
     """Zero-order-hold discretisation of :func:`continuous_model` at ``dt`` seconds.
@@ -133,7 +124,7 @@ def discrete_model(
     augmented system gives ``A_d``, ``B_d`` and ``B_w,d`` exactly.
     """
     if not np.isfinite(dt) or dt <= 0:
-        raise EngineError(f"dt must be a positive number of seconds, got {dt!r}")
+        raise ArgumentError(f"dt must be a positive number of seconds, got {dt!r}")
     model = continuous_model(cause, params)
     n, m, q = N_STATES, N_INPUTS, N_DISTURBANCES
     augmented = np.zeros((n + m + q, n + m + q))
@@ -163,7 +154,7 @@ def lqr_gain(
 ) -> np.ndarray:
     """Discrete LQR gain ``K`` (4 x 12) for ``u = -K x`` on a discrete ``model``."""
     if model.dt is None:
-        raise EngineError("lqr_gain needs a discrete model; call discrete_model() first")
+        raise ArgumentError("lqr_gain needs a discrete model; call discrete_model() first")
     Q = check_matrix("Q", LQR_Q if Q is None else Q, (N_STATES, N_STATES))
     R = check_matrix("R", LQR_R if R is None else R, (N_INPUTS, N_INPUTS))
     K, _, _ = control.dlqr(model.A, model.B, Q, R)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = [
+    "ArgumentError",
     "DimensionError",
     "EngineError",
     "GeometryError",
@@ -20,6 +21,10 @@ __all__ = [
 
 class EngineError(Exception):
     """Base class of every error the engine raises on purpose."""
+
+
+class ArgumentError(EngineError, ValueError):
+    """An argument is out of its domain (a step, a degree, a form, a horizon)."""
 
 
 class DimensionError(EngineError, ValueError):

@@ -29,7 +29,12 @@ from scipy.linalg import eig
 from scipy.optimize import OptimizeResult, minimize
 
 from prreach_gcs.engine.dynamics import N_INPUTS, N_STATES, LinearModel, spectral_radius
-from prreach_gcs.engine.errors import EngineError, GeometryError, InfeasibleError, check_matrix
+from prreach_gcs.engine.errors import (
+    ArgumentError,
+    GeometryError,
+    InfeasibleError,
+    check_matrix,
+)
 from prreach_gcs.engine.hazard import HazardMap
 from prreach_gcs.engine.polygon import DifferentiableIntegrand, PolygonIntegrand
 from prreach_gcs.engine.reach import Conops, Footprints, footprints, reach_operators, reach_tangents
@@ -350,7 +355,7 @@ def _parametrisation(
     elif form == "paper":
         directions = np.eye(n * n).reshape(n * n, n, n)
     else:
-        raise EngineError(f"unknown optimisation form {form!r}; choose 'k' or 'paper'")
+        raise ArgumentError(f"unknown optimisation form {form!r}; choose 'k' or 'paper'")
     return D0, directions
 
 
@@ -420,7 +425,7 @@ def solve_prr(
     K_ref = check_matrix("K_ref", K_ref, (N_INPUTS, N_STATES))
     thresholds = check_matrix("thresholds", thresholds, (conops.horizon,))
     if not 0 <= reaction_steps < conops.horizon:
-        raise EngineError(
+        raise ArgumentError(
             f"reaction_steps must be in [0, {conops.horizon - 1}], got {reaction_steps}"
         )
     rho_max = float(np.exp(-decay_rate_per_s * model.dt)) if model.dt else 1.0

@@ -20,7 +20,7 @@ from prreach_gcs.engine.dynamics import (
     discrete_model,
     lqr_gain,
 )
-from prreach_gcs.engine.errors import EngineError
+from prreach_gcs.engine.errors import ArgumentError
 from prreach_gcs.engine.hazard import Bounds, HazardMap
 from prreach_gcs.engine.optimize import (
     DEFAULT_DECAY_RATE_PER_S,
@@ -104,7 +104,7 @@ class PrrCase:
     def nominal_set_at(self, step: int) -> Zonotope:
         """Reach set (error coordinates) at risk ``step`` of a nominal flight with the LQR."""
         if not 0 <= step < self.conops.horizon:
-            raise EngineError(
+            raise ArgumentError(
                 f"online start step must be in [0, {self.conops.horizon - 1}], got {step}"
             )
         D = self.nominal_model.A - self.nominal_model.B @ self.K_nominal

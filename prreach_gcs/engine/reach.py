@@ -23,7 +23,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from prreach_gcs.engine.dynamics import N_DISTURBANCES, N_STATES
-from prreach_gcs.engine.errors import DimensionError, EngineError, GeometryError, check_matrix
+from prreach_gcs.engine.errors import (
+    ArgumentError,
+    DimensionError,
+    GeometryError,
+    check_matrix,
+)
 from prreach_gcs.engine.zonotope import Zonotope
 
 __all__ = [
@@ -67,7 +72,7 @@ class Conops:
                 f"disturbance set must be {N_DISTURBANCES}-dimensional, got {self.disturbance.dim}"
             )
         if self.horizon < 1 or self.period_steps < 1:
-            raise EngineError(
+            raise ArgumentError(
                 f"horizon ({self.horizon}) and period_steps ({self.period_steps}) must be >= 1"
             )
         ref = check_matrix("reference_xy", self.reference_xy, (self.horizon + 1, 2))
@@ -99,7 +104,7 @@ class Conops:
     def remaining(self, start_step: int, initial_set: Zonotope) -> Conops:
         """The CONOPS from risk step ``start_step`` on, from a new (error) initial set."""
         if not 0 <= start_step < self.horizon:
-            raise EngineError(
+            raise ArgumentError(
                 f"online start step must be in [0, {self.horizon - 1}], got {start_step}"
             )
         return Conops(

@@ -25,7 +25,7 @@ from math import comb
 
 import numpy as np
 
-from prreach_gcs.engine.errors import EngineError, GeometryError, check_matrix
+from prreach_gcs.engine.errors import ArgumentError, GeometryError, check_matrix
 from prreach_gcs.engine.hazard import Bounds, HazardMap
 from prreach_gcs.engine.polygon import closed, transport_gradient
 
@@ -81,7 +81,7 @@ class PolynomialSurrogate:
         domain: Bounds | None = None,
     ):
         if degree < 0:
-            raise EngineError(f"surrogate degree must be >= 0, got {degree}")
+            raise ArgumentError(f"surrogate degree must be >= 0, got {degree}")
         self.degree = int(degree)
         self.center = check_matrix("surrogate center", center, (2,))
         if not (np.isfinite(scale) and scale > 0):
@@ -260,7 +260,7 @@ def fit_surrogate(
     CONOPS starts and ends off the map).
     """
     if resolution < 2:
-        raise EngineError(f"fit resolution must be at least 2, got {resolution}")
+        raise ArgumentError(f"fit resolution must be at least 2, got {resolution}")
     xmin, xmax, ymin, ymax = domain if domain is not None else hazard_map.bounds
     if not (xmax > xmin and ymax > ymin):
         raise GeometryError(f"fit domain {(xmin, xmax, ymin, ymax)} is empty")

@@ -22,10 +22,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from prreach_gcs.engine.dynamics import LQR_Q, LQR_R, Cause, lqr_gain
-from prreach_gcs.engine.hazard import Bounds, GridMap, HazardMap, PolygonMap
+from prreach_gcs.domain import HAZARD_CAUSES as CAUSES
+from prreach_gcs.domain import OUTCOMES
+from prreach_gcs.engine.dynamics import Cause, lqr_gain
+from prreach_gcs.engine.hazard import Bounds, HazardMap
 from prreach_gcs.engine.optimize import (
-    DEFAULT_DECAY_RATE_PER_S,
     GainEvaluation,
     GainSolution,
     evaluate_gain,
@@ -33,8 +34,6 @@ from prreach_gcs.engine.optimize import (
     solve_prr,
 )
 from prreach_gcs.engine.problem import (
-    PAPER_HORIZON,
-    PAPER_PERIOD_STEPS,
     PrrCase,
     build_case,
     footprint_bounds,
@@ -42,111 +41,24 @@ from prreach_gcs.engine.problem import (
 )
 from prreach_gcs.engine.reach import Conops
 from prreach_gcs.engine.surrogate import FitReport, PolynomialSurrogate
-from prreach_gcs.maps import NamedMap, fit_cached, load_map
-from prreach_gcs.scenarios import PAPER_CONOPS, philadelphia_conops
-from prreach_gcs.scenarios.conops import ConopsSpec
+from prreach_gcs.maps import fit_cached
+from prreach_gcs.scenarios.settings import Scenario
 
 __all__ = [
     "CAUSES",
-    "CITY_LQR_Q",
     "OUTCOMES",
     "Cell",
     "Prepared",
-    "Scenario",
     "TrialOutcome",
     "cells_of",
     "prepare",
     "run_trial",
-    "scenario",
 ]
 
-CAUSES = (Cause.ROTOR, Cause.SENSOR, Cause.WIND)
-OUTCOMES = ("person", "building")
 
-# Bryson's rule at the city CONOPS's scale: acceptable excursions of 200 m in position, 10 m/s
-# in velocity and 0.2 rad of tilt (other states and the inputs as engine.dynamics).  The
-# engine's default (1 m, 2 m/s) regulates a 700 m error at ~480 m/s with a tilt of thousands of
-# degrees in the linear model; these weights fly it at <= 22 m/s and <= 34 degrees.
-CITY_LQR_Q = np.diag(
-    1.0 / np.array([200.0, 200.0, 0.5, 0.2, 0.2, 0.5, 10.0, 10.0, 2.0, 2.0, 2.0, 2.0]) ** 2
-)
-# 240 x 10 ms = 2.4 s per risk step, 25 steps = 60 s: the nominal flight covers 90 % of the
-# 690 m in 51 s, about 30 m (a quarter block) per risk step at cruise.
-CITY_PERIOD_STEPS = 240
-# Per-step outcome probability on real maps: P(loss of control in the step) x lambda, the
-# ground-risk construction of JARUS SORA and of the service's assessment (same rate as its
-# AssessmentConfig default).  Without it the paper's product over 25 steps of a city's lambda
-# (person ~0.07, building ~0.42) is ~0.8 and ~1 whatever the gains, and nothing can be
-# compared.  The constraints p_k <= r_k are unchanged by the factor.
-LOSS_OF_CONTROL_PER_H = 0.01
-# The slowest closed-loop mode of a 700 m linear regulation decays at ~0.05 /s; the engine's
-# 0.1 /s stability margin is meant for the paper's 2 s flight.  Require 0.02 /s (50 s).
-CITY_DECAY_RATE_PER_S = 0.02
 # An online solve has a deadline: at most this many SLSQP iterations (7-20 ms each here), after
 # which an unverified result falls back to the offline gains, as the service's response does.
 ONLINE_MAX_ITERATIONS = 30
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """A map with its CONOPS and the model settings the experiments use on it."""
-
-    named: NamedMap
-    conops: ConopsSpec
-    horizon: int
-    period_steps: int
-    Q: np.ndarray
-    R: np.ndarray
-    decay_rate_per_s: float
-    degree: int = 3
-
-    @property
-    def name(self) -> str:
-        return self.named.name
-
-
-def scenario(name: str, *, data_dir: str | None = None, degree: int = 3) -> Scenario:
-    """``paper``: the paper's grids and CONOPS with the engine's defaults; ``philadelphia``:
-    the real Center City East maps (exact polygons) and its first CONOPS, in metres."""
-    if name == "paper":
-        return Scenario(
-            named=load_map("paper", data_dir=data_dir),
-            conops=PAPER_CONOPS,
-            horizon=PAPER_HORIZON,
-            period_steps=PAPER_PERIOD_STEPS,
-            Q=LQR_Q,
-            R=LQR_R,
-            decay_rate_per_s=DEFAULT_DECAY_RATE_PER_S,
-            degree=degree,
-        )
-    if name == "philadelphia":
-        named = load_map("philadelphia", data_dir=data_dir)
-        q = loss_of_control_per_step(CITY_PERIOD_STEPS * 0.01)
-        named = replace(named, maps={k: scaled(m, q) for k, m in named.maps.items()})
-        return Scenario(
-            named=named,
-            conops=philadelphia_conops().local(named.frame),
-            horizon=PAPER_HORIZON,
-            period_steps=CITY_PERIOD_STEPS,
-            Q=CITY_LQR_Q,
-            R=LQR_R,
-            decay_rate_per_s=CITY_DECAY_RATE_PER_S,
-            degree=degree,
-        )
-    raise ValueError(f"unknown reproduction map {name!r}; choose 'paper' or 'philadelphia'")
-
-
-def loss_of_control_per_step(period_s: float) -> float:
-    return float(-np.expm1(-LOSS_OF_CONTROL_PER_H * period_s / 3600.0))
-
-
-def scaled(hazard_map: HazardMap, factor: float) -> HazardMap:
-    """``factor * lambda`` as a map of the same kind."""
-    if isinstance(hazard_map, GridMap):
-        return GridMap(hazard_map.extent, factor * hazard_map.values)
-    if isinstance(hazard_map, PolygonMap):
-        return PolygonMap(hazard_map.polygons, factor * hazard_map.values)
-    raise TypeError(f"cannot scale a {type(hazard_map).__name__}")
 
 
 def cases(sc: Scenario, start_xy: np.ndarray | None = None) -> dict[Cause, PrrCase]:

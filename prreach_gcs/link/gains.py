@@ -12,10 +12,10 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from enum import StrEnum
 
 import numpy as np
 
+from prreach_gcs.domain import GAIN_SHAPE, GainStatus
 from prreach_gcs.link.errors import LinkError
 from prreach_gcs.link.params import ParamClient, ParamType, float32, same_value
 
@@ -29,18 +29,11 @@ __all__ = [
 ]
 
 GAIN_ID_PARAM = "PRR_GAIN_ID"
-GAIN_SHAPE = (4, 12)
 
 
 def gain_param_name(row: int, col: int) -> str:
     """``PRR_K{row}_{col}``, the parameter holding ``K[row, col]``."""
     return f"PRR_K{row}_{col}"
-
-
-class GainStatus(StrEnum):
-    VERIFIED = "verified"  # the vehicle flies exactly the uploaded set under the new id
-    REFUSED = "refused"  # the vehicle rejected the commit; its old set stays active
-    FAILED = "failed"  # the link failed before a commit could be confirmed
 
 
 @dataclass(frozen=True)

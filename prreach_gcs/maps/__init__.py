@@ -17,11 +17,10 @@ from prreach_gcs.maps.grids import (
     load_grid_npy,
 )
 from prreach_gcs.maps.lambdas import SORA_CRITICAL_AREA_1M_M2, building_lambda, person_lambda
-from prreach_gcs.maps.registry import MAP_NAMES, OUTCOMES, NamedMap, data_root, load_map
+from prreach_gcs.maps.registry import MAP_NAMES, NamedMap, data_root, load_map
 
 __all__ = [
     "MAP_NAMES",
-    "OUTCOMES",
     "SORA_CRITICAL_AREA_1M_M2",
     "FeatureSet",
     "MapBundle",

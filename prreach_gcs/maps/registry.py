@@ -30,7 +30,6 @@ __all__ = [
     "DATA_ENV",
     "DEFAULT_MAP_FILE",
     "MAP_NAMES",
-    "OUTCOMES",
     "PAPER_EXTENT",
     "NamedMap",
     "data_root",
@@ -39,7 +38,6 @@ __all__ = [
 ]
 
 MAP_NAMES = ("paper", "philadelphia", "default")
-OUTCOMES = ("person", "building")
 DATA_ENV = "PRREACH_DATA_DIR"
 PAPER_EXTENT: Bounds = (1.0, 5.0, 1.0, 6.0)
 DEFAULT_MAP_FILE = Path(__file__).resolve().parent.parent / "data" / "default_map.npz"

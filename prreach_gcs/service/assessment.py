@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from prreach_gcs import __version__
+from prreach_gcs.domain import HAZARD_CAUSES, MODEL_DT_S, Outcome, Verdict
 from prreach_gcs.engine.dynamics import (
     PAPER_WIND,
     Cause,
@@ -49,24 +50,34 @@ from prreach_gcs.engine.surrogate import fit_surrogate
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.mission import Mission, mission_legs
 from prreach_gcs.mission.legs import Leg
-from prreach_gcs.service.windows import DT_S, Window, mission_windows
-from prreach_gcs.store import RiskRow, Verdict
+from prreach_gcs.service.errors import BadInputError
+from prreach_gcs.service.windows import Window, mission_windows
 
 __all__ = [
     "HAZARD_CAUSES",
     "AssessmentConfig",
     "CauseCase",
+    "LegRisk",
     "MissionAssessment",
     "OfflineGainSet",
     "assess_mission",
     "fit_domain",
 ]
 
-HAZARD_CAUSES = (Cause.ROTOR, Cause.SENSOR, Cause.WIND)
 # Fit domain margin around a window's footprints (fraction of their extent), so the optimiser
 # can move them without leaving the surrogate's domain.
 FIT_MARGIN = 0.25
 FIT_RESOLUTION = 120
+
+
+@dataclass(frozen=True)
+class LegRisk:
+    """One line of an assessment's breakdown; ``leg=None`` means the whole mission."""
+
+    cause: str
+    outcome: str
+    risk: float
+    leg: int | None = None
 
 
 @dataclass(frozen=True)
@@ -80,21 +91,21 @@ class AssessmentConfig:
     loss_of_control_per_h: float = 0.01  # with a hazard cause present; calibrate per airframe
     wind_m_s: tuple[float, float] = PAPER_WIND  # (north, east) for the wind cause
     causes: tuple[Cause, ...] = HAZARD_CAUSES
-    primary_outcome: str = "person"  # whose gain set is flown when a cause appears
+    primary_outcome: Outcome = Outcome.PERSON  # whose gain set is flown when a cause appears
     solve_gains: bool = True
     surrogate_degree: int = 3
 
     def __post_init__(self) -> None:
         if not 0 < self.threshold < 1:
-            raise ValueError(f"risk threshold must be in (0, 1), got {self.threshold}")
+            raise BadInputError(f"risk threshold must be in (0, 1), got {self.threshold}")
         if self.period_steps < 1 or self.horizon < 1:
-            raise ValueError(f"period_steps and horizon must be >= 1, got {self}")
+            raise BadInputError(f"period_steps and horizon must be >= 1, got {self}")
         if not self.loss_of_control_per_h > 0:
-            raise ValueError(f"loss-of-control rate must be positive, got {self}")
+            raise BadInputError(f"loss-of-control rate must be positive, got {self}")
 
     @property
     def risk_period_s(self) -> float:
-        return self.period_steps * DT_S
+        return self.period_steps * MODEL_DT_S
 
     @property
     def step_crash_probability(self) -> float:
@@ -174,15 +185,15 @@ class MissionAssessment:
                 return gain_set
         return None
 
-    def risk_rows(self) -> list[RiskRow]:
-        """Per-leg and whole-mission rows for the store, with the scored gains."""
+    def risk_rows(self) -> list[LegRisk]:
+        """Per-leg and whole-mission rows of the breakdown, with the scored gains."""
         rows = []
         for cause, per_outcome in self.leg_risks[self.scored_gains].items():
             for outcome, risks in per_outcome.items():
                 rows += [
-                    RiskRow(cause.value, outcome, float(r), leg) for leg, r in enumerate(risks)
+                    LegRisk(cause.value, outcome, float(r), leg) for leg, r in enumerate(risks)
                 ]
-                rows.append(RiskRow(cause.value, outcome, float(1 - np.prod(1 - risks))))
+                rows.append(LegRisk(cause.value, outcome, float(1 - np.prod(1 - risks))))
         return rows
 
     def to_dict(self) -> dict[str, Any]:
@@ -197,7 +208,7 @@ class MissionAssessment:
             "threshold": config.threshold,
             "scored_gains": self.scored_gains,
             "assumptions": {
-                "dt_s": DT_S,
+                "dt_s": MODEL_DT_S,
                 "risk_period_steps_N": config.period_steps,
                 "risk_period_s": config.risk_period_s,
                 "window_horizon_T": config.horizon,
@@ -264,12 +275,12 @@ def assess_mission(
     """
     config = config or AssessmentConfig()
     if config.primary_outcome not in maps:
-        raise ValueError(
-            f"primary outcome {config.primary_outcome!r} has no map (have {', '.join(maps)})"
+        raise BadInputError(
+            f"primary outcome {str(config.primary_outcome)!r} has no map (have {', '.join(maps)})"
         )
     legs = list(mission_legs(mission, frame))
     if not legs:
-        raise ValueError("the mission has no leg to assess (no item moves the vehicle)")
+        raise BadInputError("the mission has no leg to assess (no item moves the vehicle)")
     nominal = discrete_model(Cause.NONE)
     K_nom = lqr_gain(nominal)
     cases = {cause: CauseCase(cause, legs, config) for cause in config.causes}

@@ -40,6 +40,7 @@ from prreach_gcs.link.telemetry import (
     Telemetry,
     WindCov,
 )
+from prreach_gcs.service.errors import BadInputError
 
 __all__ = ["Debouncer", "HazardChange", "HazardConfig", "HazardDetector"]
 
@@ -62,11 +63,11 @@ class HazardConfig:
 
     def __post_init__(self) -> None:
         if self.samples < 1 or self.clear_samples < 1:
-            raise ValueError(f"samples and clear_samples must be >= 1, got {self}")
+            raise BadInputError(f"samples and clear_samples must be >= 1, got {self}")
         if not (self.hold_s > 0 and self.motor_text_window_s >= 0):
-            raise ValueError(f"hold_s must be > 0 and motor_text_window_s >= 0, got {self}")
+            raise BadInputError(f"hold_s must be > 0 and motor_text_window_s >= 0, got {self}")
         if not (math.isfinite(self.wind_threshold_m_s) and self.wind_threshold_m_s > 0):
-            raise ValueError(f"wind threshold must be positive, got {self.wind_threshold_m_s}")
+            raise BadInputError(f"wind threshold must be positive, got {self.wind_threshold_m_s}")
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from prreach_gcs.service.assessment import MissionAssessment
-from prreach_gcs.store import Assessment, GainOrigin, GainSet, MissionRecord, Store
+from prreach_gcs.store import Assessment, GainOrigin, GainSet, MissionRecord, RiskRow, Store
 
 __all__ = ["StoredAssessment", "save_assessment"]
 
@@ -38,7 +38,7 @@ def save_assessment(
         verdict=assessment.verdict,
         engine_version=document["engine_version"],
         result=document,
-        risks=assessment.risk_rows(),
+        risks=[RiskRow(r.cause, r.outcome, r.risk, r.leg) for r in assessment.risk_rows()],
     )
     gain_sets = [
         store.add_gain_set(

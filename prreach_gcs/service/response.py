@@ -26,11 +26,13 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from prreach_gcs.domain import GainStatus
 from prreach_gcs.engine.dynamics import Cause
 from prreach_gcs.engine.risk import total_risk
+from prreach_gcs.service.errors import BadInputError
 from prreach_gcs.service.hazards import HazardChange
 from prreach_gcs.service.online import OnlinePlanner, OnlineSolution
-from prreach_gcs.store import EventKind, GainOrigin, GainStatus, Store
+from prreach_gcs.store import EventKind, GainOrigin, Store
 from prreach_gcs.store.models import utc_now
 
 __all__ = ["HazardResponder", "ResponseOutcome", "UploadResult", "VehicleState"]
@@ -40,7 +42,7 @@ class UploadResult(Protocol):
     """What an upload reports (``prreach_gcs.link.GainUploadResult`` satisfies it)."""
 
     @property
-    def status(self) -> str: ...  # "verified", "refused" or "failed"
+    def status(self) -> GainStatus | str: ...  # verified, refused or failed
 
     @property
     def message(self) -> str: ...
@@ -91,7 +93,7 @@ class HazardResponder:
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         if upload_attempts < 1:
-            raise ValueError(f"upload_attempts must be >= 1, got {upload_attempts}")
+            raise BadInputError(f"upload_attempts must be >= 1, got {upload_attempts}")
         self.planner, self.offline_gains = planner, dict(offline_gains)
         self.upload, self.store, self.executor = upload, store, executor
         self.gain_ids = gain_ids
@@ -277,7 +279,7 @@ class HazardResponder:
         started_s = self.clock()
         result = self.upload(K, gain_id)
         finished_s = self.clock()
-        status = GainStatus(str(result.status))
+        status = GainStatus(result.status)  # a plain value from a fake or another link
         self.store.set_gain_status(record.id, status, gain_id=gain_id,
                                    details={"message": result.message})  # fmt: skip
         common = {"cause": cause.value, "gain_set_id": record.id, "gain_id": gain_id,

@@ -41,6 +41,7 @@ from prreach_gcs.mission import Home, Mission, MissionError, format_plan
 from prreach_gcs.service.arm import arm_decision
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
 from prreach_gcs.service.convert import mission_from_link_items
+from prreach_gcs.service.errors import BadInputError
 from prreach_gcs.service.hazards import HazardChange, HazardConfig, HazardDetector
 from prreach_gcs.service.online import OnlinePlanner
 from prreach_gcs.service.records import save_assessment
@@ -103,7 +104,7 @@ class VehicleSession:
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         if hazard_map.frame is None:
-            raise ValueError(f"map {hazard_map.name!r} has no geographic frame")
+            raise BadInputError(f"map {hazard_map.name!r} has no geographic frame")
         self.router, self.sysid, self.gcs_sysid, self.store = router, sysid, gcs_sysid, store
         self.map, self.frame = hazard_map, hazard_map.frame
         self.config = config or ServiceConfig()

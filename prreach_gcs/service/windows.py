@@ -17,10 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from prreach_gcs.domain import MODEL_DT_S
 from prreach_gcs.engine.problem import position_box
 from prreach_gcs.engine.reach import Conops
 from prreach_gcs.engine.zonotope import Zonotope
 from prreach_gcs.mission.legs import Leg
+from prreach_gcs.service.errors import BadInputError
 
 __all__ = ["Window", "mission_windows"]
 
@@ -35,14 +37,11 @@ class Window:
 
     @property
     def risk_period_s(self) -> float:
-        return self.conops.period_steps * DT_S
+        return self.conops.period_steps * MODEL_DT_S
 
     @property
     def duration_s(self) -> float:
         return self.conops.horizon * self.risk_period_s
-
-
-DT_S = 0.01  # the engine's model step (100 Hz)
 
 
 def mission_windows(
@@ -55,12 +54,12 @@ def mission_windows(
 ) -> list[Window]:
     """Windows covering every leg; the last window of a leg is shortened to end with it."""
     if position_uncertainty_m <= 0:
-        raise ValueError(
+        raise BadInputError(
             f"position uncertainty must be positive (a footprint needs an area), "
             f"got {position_uncertainty_m} m"
         )
     initial_set = position_box(np.zeros(2), position_uncertainty_m)
-    period_s = period_steps * DT_S
+    period_s = period_steps * MODEL_DT_S
     windows = []
     for leg in legs:
         steps = max(1, math.ceil(leg.duration_s / period_s - 1e-9))

@@ -27,6 +27,8 @@ from sqlalchemy import (
 from sqlalchemy.dialects.postgresql import JSONB
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
+from prreach_gcs.domain import GainStatus, Verdict
+
 __all__ = [
     "Assessment",
     "AssessmentRisk",
@@ -88,23 +90,10 @@ class EventKind(StrEnum):
     FAILED = "failed"
 
 
-class Verdict(StrEnum):
-    ACCEPT = "accept"  # risk within threshold
-    REJECT = "reject"
-
-
 class GainOrigin(StrEnum):
     BASELINE = "baseline"  # the nominal LQR
     OFFLINE = "offline"  # PRR-offline, before flight
     ONLINE = "online"  # PRR-online, after a hazard appeared
-
-
-class GainStatus(StrEnum):
-    COMPUTED = "computed"
-    UPLOADED = "uploaded"
-    VERIFIED = "verified"  # read back and active on the vehicle
-    REFUSED = "refused"  # the vehicle would not apply it
-    FAILED = "failed"  # transfer failed; the vehicle kept its previous set
 
 
 def _enum(kind: type[StrEnum]) -> Enum:

@@ -9,12 +9,8 @@ import pytest
 
 from prreach_gcs.cli import main
 from prreach_gcs.engine.hazard import GridMap
-from prreach_gcs.experiments.reproduce import (
-    loss_of_control_per_step,
-    scaled,
-    scenario,
-    trial_draws,
-)
+from prreach_gcs.experiments.reproduce import trial_draws
+from prreach_gcs.scenarios.settings import loss_of_control_per_step, scaled, scenario
 
 CAUSES = ("rotor", "sensor", "wind")
 OUTCOMES = ("person", "building")
