@@ -1,9 +1,10 @@
-"""The ``prreach-gcs`` command line: one sub-command per module, imported lazily.
+"""The ``prreach-gcs`` command line: one sub-command per module, imported only when it runs.
 
-Each entry of :data:`COMMANDS` names a module exposing ``register(subparsers)``, which adds its
-parser and sets ``func`` (called with the parsed namespace, returning the exit code).  Lazy
-imports keep ``prreach-gcs --help`` quick and let a command's heavy dependencies load only
-when it runs.
+Each entry of :data:`COMMANDS` names a module exposing ``register(parser)``, which adds the
+command's arguments to its parser and sets ``func`` (called with the parsed namespace,
+returning the exit code).  :func:`main` imports the module of the command named on the command
+line and no other, so ``prreach-gcs --help`` loads no numerics and a command's heavy
+dependencies load only when it runs.
 """
 
 from __future__ import annotations
@@ -12,29 +13,51 @@ import argparse
 import importlib
 import sys
 
-COMMANDS: tuple[str, ...] = (
-    "prreach_gcs.commands.solve",
-    "prreach_gcs.commands.sim",
-    "prreach_gcs.commands.assess",
-    "prreach_gcs.commands.serve",
-    "prreach_gcs.commands.demo",
-    "prreach_gcs.commands.reproduce",
-)
+# name -> (module, one-line help shown by ``prreach-gcs --help``)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "solve": (
+        "prreach_gcs.commands.solve",
+        "one risk-bounded gain solve (PRR-offline or PRR-online) on a CONOPS",
+    ),
+    "sim": ("prreach_gcs.commands.sim", "run a PX4-style SITL simulator"),
+    "assess": (
+        "prreach_gcs.commands.assess",
+        "pre-flight risk assessment of a mission (.plan or QGC WPL 110)",
+    ),
+    "serve": (
+        "prreach_gcs.commands.serve",
+        "run the ground risk service (assessment, arm gate, hazard response)",
+    ),
+    "demo": (
+        "prreach_gcs.commands.demo",
+        "fly a sample mission in the simulator with a hazard injected mid-flight",
+    ),
+    "reproduce": (
+        "prreach_gcs.commands.reproduce",
+        "reproduce the paper's Tables I-III and Figures 1-2 (paper grids, Philadelphia)",
+    ),
+}
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(commands: tuple[str, ...] | None = None) -> argparse.ArgumentParser:
+    """The parser with the arguments of ``commands`` (default: all); the others are listed
+    with their help line only, their modules not imported."""
     parser = argparse.ArgumentParser(
         prog="prreach-gcs",
         description="MAVLink ground-station risk service built on PRReach.",
     )
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for module_name in COMMANDS:
-        importlib.import_module(module_name).register(subparsers)
+    for name, (module_name, summary) in COMMANDS.items():
+        sub = subparsers.add_parser(name, help=summary, description=summary)
+        if commands is None or name in commands:
+            importlib.import_module(module_name).register(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    named = tuple(arg for arg in argv[:1] if arg in COMMANDS)  # the sub-command comes first
+    args = build_parser(named).parse_args(argv)
     return int(args.func(args) or 0)
 
 

@@ -26,6 +26,7 @@ from prreach_gcs.link import (
     encode_param_value,
     gain_param_name,
 )
+from prreach_gcs.link.ids import HOME_RELATIVE_FRAMES, TERRAIN_FRAMES
 from sim.arm_auth import ArmAuthorizer, AuthDecision
 from sim.constants import (
     ALL_SENSORS,
@@ -68,12 +69,9 @@ _MODE_BITS = {
 }
 _SUB_TO_MODE = {sub: mode for mode, sub in _MODE_BITS.items()}
 _GATED = ("COMMAND_LONG", "COMMAND_INT", "SET_MODE")  # refused unsigned on a signed link
-_RELATIVE_FRAMES = {
-    Frame.GLOBAL_RELATIVE_ALT,
-    Frame.GLOBAL_RELATIVE_ALT_INT,
-    Frame.GLOBAL_TERRAIN_ALT,
-    Frame.GLOBAL_TERRAIN_ALT_INT,
-}
+# The simulated ground is flat at home's altitude, so above ground level (terrain frames) and
+# above home are the same height here; a real terrain model would tell them apart.
+_RELATIVE_FRAMES = HOME_RELATIVE_FRAMES | TERRAIN_FRAMES
 
 
 @dataclass

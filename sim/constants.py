@@ -1,24 +1,75 @@
-"""MAVLink and PX4 numbers the simulator uses (values from common.xml and PX4's px4_custom_mode.h).
+"""MAVLink and PX4 numbers the simulator uses.
 
-Kept as plain ints so the simulator needs no pymavlink import outside ``prreach_gcs.link``.
+The MAVLink ones are :mod:`prreach_gcs.link.ids` (pymavlink's values), re-exported under the
+names the simulator's modules use; PX4's own (``px4_custom_mode.h``) are defined here.
 """
 
 from __future__ import annotations
 
 from enum import IntEnum
 
-MAV_TYPE_QUADROTOR = 2
-MAV_AUTOPILOT_PX4 = 12
-MAV_STATE_STANDBY = 3
-MAV_STATE_ACTIVE = 4
+from prreach_gcs.link.ids import (
+    ARM_FORCE_MAGIC,
+    Command,
+    EstimatorFlag,
+    FailureType,
+    FailureUnit,
+    Frame,
+    LandedState,
+    MavAutopilot,
+    MavState,
+    MavType,
+    MissionResult,
+    MissionState,
+    ModeFlag,
+    Result,
+    Sensor,
+    Severity,
+)
 
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
-MAV_MODE_FLAG_AUTO_ENABLED = 4
-MAV_MODE_FLAG_GUIDED_ENABLED = 8
-MAV_MODE_FLAG_STABILIZE_ENABLED = 16
-MAV_MODE_FLAG_SAFETY_ARMED = 128
+__all__ = [
+    "ALL_SENSORS",
+    "ARM_FORCE_MAGIC",
+    "CAPABILITIES",
+    "ESTIMATOR_GPS_GLITCH",
+    "ESTIMATOR_HEALTHY",
+    "FAILURE_TYPE_OK",
+    "FAILURE_UNIT_GPS",
+    "FAILURE_UNIT_MOTOR",
+    "MAV_AUTOPILOT_PX4",
+    "MAV_MODE_FLAG_AUTO_ENABLED",
+    "MAV_MODE_FLAG_CUSTOM_MODE_ENABLED",
+    "MAV_MODE_FLAG_GUIDED_ENABLED",
+    "MAV_MODE_FLAG_SAFETY_ARMED",
+    "MAV_MODE_FLAG_STABILIZE_ENABLED",
+    "MAV_SEVERITY_CRITICAL",
+    "MAV_SEVERITY_INFO",
+    "MAV_STATE_ACTIVE",
+    "MAV_STATE_STANDBY",
+    "MAV_TYPE_QUADROTOR",
+    "AutoMode",
+    "Cmd",
+    "Frame",
+    "LandedState",
+    "MainMode",
+    "MissionResult",
+    "MissionState",
+    "Result",
+    "Sensor",
+]
 
-# AUTOPILOT_VERSION capabilities we honestly implement.
+MAV_TYPE_QUADROTOR = MavType.QUADROTOR
+MAV_AUTOPILOT_PX4 = MavAutopilot.PX4
+MAV_STATE_STANDBY = MavState.STANDBY
+MAV_STATE_ACTIVE = MavState.ACTIVE
+
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = ModeFlag.CUSTOM_MODE_ENABLED
+MAV_MODE_FLAG_AUTO_ENABLED = ModeFlag.AUTO_ENABLED
+MAV_MODE_FLAG_GUIDED_ENABLED = ModeFlag.GUIDED_ENABLED
+MAV_MODE_FLAG_STABILIZE_ENABLED = ModeFlag.STABILIZE_ENABLED
+MAV_MODE_FLAG_SAFETY_ARMED = ModeFlag.SAFETY_ARMED
+
+# AUTOPILOT_VERSION capabilities (MAV_PROTOCOL_CAPABILITY) we honestly implement.
 CAP_PARAM_FLOAT = 2
 CAP_MISSION_INT = 4
 CAP_COMMAND_INT = 8
@@ -30,74 +81,24 @@ CAPABILITIES = (
 
 
 class Cmd(IntEnum):
-    """MAV_CMD values handled (others are answered UNSUPPORTED)."""
+    """The MAV_CMD values the simulator handles (others are answered UNSUPPORTED)."""
 
-    NAV_WAYPOINT = 16
-    NAV_LOITER_TIME = 19
-    NAV_RETURN_TO_LAUNCH = 20
-    NAV_LAND = 21
-    NAV_TAKEOFF = 22
-    DO_SET_MODE = 176
-    DO_CHANGE_SPEED = 178
-    DO_SET_MISSION_CURRENT = 224
-    MISSION_START = 300
-    COMPONENT_ARM_DISARM = 400
-    GET_HOME_POSITION = 410
-    INJECT_FAILURE = 420
-    SET_MESSAGE_INTERVAL = 511
-    REQUEST_MESSAGE = 512
-    REQUEST_AUTOPILOT_CAPABILITIES = 520
-    ARM_AUTHORIZATION_REQUEST = 3001
-
-
-class Result(IntEnum):
-    """MAV_RESULT."""
-
-    ACCEPTED = 0
-    TEMPORARILY_REJECTED = 1
-    DENIED = 2
-    UNSUPPORTED = 3
-    FAILED = 4
-    IN_PROGRESS = 5
-
-
-class MissionResult(IntEnum):
-    """MAV_MISSION_RESULT."""
-
-    ACCEPTED = 0
-    ERROR = 1
-    UNSUPPORTED_FRAME = 2
-    UNSUPPORTED = 3
-    INVALID_PARAM5_X = 10
-    INVALID_PARAM6_Y = 11
-    INVALID_PARAM7 = 12
-    INVALID_SEQUENCE = 13
-    OPERATION_CANCELLED = 15
-
-
-class Frame(IntEnum):
-    GLOBAL = 0
-    MISSION = 2
-    GLOBAL_RELATIVE_ALT = 3
-    GLOBAL_INT = 5
-    GLOBAL_RELATIVE_ALT_INT = 6
-    GLOBAL_TERRAIN_ALT = 10
-    GLOBAL_TERRAIN_ALT_INT = 11
-
-
-class MissionState(IntEnum):
-    NO_MISSION = 1
-    NOT_STARTED = 2
-    ACTIVE = 3
-    PAUSED = 4
-    COMPLETE = 5
-
-
-class LandedState(IntEnum):
-    ON_GROUND = 1
-    IN_AIR = 2
-    TAKEOFF = 3
-    LANDING = 4
+    NAV_WAYPOINT = Command.NAV_WAYPOINT
+    NAV_LOITER_TIME = Command.NAV_LOITER_TIME
+    NAV_RETURN_TO_LAUNCH = Command.NAV_RETURN_TO_LAUNCH
+    NAV_LAND = Command.NAV_LAND
+    NAV_TAKEOFF = Command.NAV_TAKEOFF
+    DO_SET_MODE = Command.DO_SET_MODE
+    DO_CHANGE_SPEED = Command.DO_CHANGE_SPEED
+    DO_SET_MISSION_CURRENT = Command.DO_SET_MISSION_CURRENT
+    MISSION_START = Command.MISSION_START
+    COMPONENT_ARM_DISARM = Command.COMPONENT_ARM_DISARM
+    GET_HOME_POSITION = Command.GET_HOME_POSITION
+    INJECT_FAILURE = Command.INJECT_FAILURE
+    SET_MESSAGE_INTERVAL = Command.SET_MESSAGE_INTERVAL
+    REQUEST_MESSAGE = Command.REQUEST_MESSAGE
+    REQUEST_AUTOPILOT_CAPABILITIES = Command.REQUEST_AUTOPILOT_CAPABILITIES
+    ARM_AUTHORIZATION_REQUEST = Command.ARM_AUTHORIZATION_REQUEST
 
 
 class MainMode(IntEnum):
@@ -123,36 +124,15 @@ class AutoMode(IntEnum):
     LAND = 6
 
 
-class Sensor(IntEnum):
-    """MAV_SYS_STATUS_SENSOR bits."""
-
-    GYRO = 0x1
-    ACCEL = 0x2
-    MAG = 0x4
-    ABS_PRESSURE = 0x8
-    GPS = 0x20
-    ANGULAR_RATE_CONTROL = 0x400
-    ATTITUDE_STABILIZATION = 0x800
-    YAW_POSITION = 0x1000
-    Z_ALTITUDE_CONTROL = 0x2000
-    XY_POSITION_CONTROL = 0x4000
-    MOTOR_OUTPUTS = 0x8000
-    AHRS = 0x200000
-    BATTERY = 0x2000000
-    PREARM_CHECK = 0x10000000
-
-
 ALL_SENSORS = sum(int(s) for s in Sensor)
 
-# ESTIMATOR_STATUS flags (ESTIMATOR_STATUS_FLAGS).
-ESTIMATOR_HEALTHY = 1 | 2 | 4 | 8 | 16 | 32 | 64 | 256 | 512
-ESTIMATOR_GPS_GLITCH = 1024
+# ESTIMATOR_STATUS flags: every solution flag the simulated estimator claims when healthy.
+ESTIMATOR_HEALTHY = sum(int(f) for f in EstimatorFlag if f is not EstimatorFlag.GPS_GLITCH)
+ESTIMATOR_GPS_GLITCH = EstimatorFlag.GPS_GLITCH
 
-FAILURE_UNIT_GPS = 4
-FAILURE_UNIT_MOTOR = 101
-FAILURE_TYPE_OK = 0
+FAILURE_UNIT_GPS = FailureUnit.SENSOR_GPS
+FAILURE_UNIT_MOTOR = FailureUnit.SYSTEM_MOTOR
+FAILURE_TYPE_OK = FailureType.OK
 
-MAV_SEVERITY_CRITICAL = 2
-MAV_SEVERITY_INFO = 6
-
-ARM_FORCE_MAGIC = 21196
+MAV_SEVERITY_CRITICAL = Severity.CRITICAL
+MAV_SEVERITY_INFO = Severity.INFO

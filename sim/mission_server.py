@@ -17,20 +17,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from prreach_gcs.link import Message, MissionItem
-from sim.constants import Cmd, Frame, MissionResult
+from prreach_gcs.link.ids import GLOBAL_FRAMES
+from sim.constants import Cmd, MissionResult
 
 __all__ = ["MissionServer", "validate_item"]
 
 log = logging.getLogger(__name__)
 
-_POSITION_FRAMES = {
-    Frame.GLOBAL,
-    Frame.GLOBAL_RELATIVE_ALT,
-    Frame.GLOBAL_INT,
-    Frame.GLOBAL_RELATIVE_ALT_INT,
-    Frame.GLOBAL_TERRAIN_ALT,
-    Frame.GLOBAL_TERRAIN_ALT_INT,
-}
+_POSITION_FRAMES = GLOBAL_FRAMES
 _NAV_WITH_POSITION = {Cmd.NAV_WAYPOINT, Cmd.NAV_LOITER_TIME, Cmd.NAV_TAKEOFF, Cmd.NAV_LAND}
 _SUPPORTED_NAV = _NAV_WITH_POSITION | {Cmd.NAV_RETURN_TO_LAUNCH}
 _NAV_RANGE = range(16, 100)  # MAV_CMD_NAV_* live below 100; DO_* are skipped if unknown

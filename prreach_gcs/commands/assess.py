@@ -25,15 +25,11 @@ EXIT_ACCEPT, EXIT_REJECT, EXIT_ERROR = 0, 1, 2
 DEFAULTS = AssessmentConfig()
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "assess",
-        help="pre-flight risk assessment of a mission (.plan or QGC WPL 110)",
-        description=(
-            "Assess a QGroundControl .plan or QGC WPL 110 mission over a hazard map: risk per "
-            "leg, hazard cause and outcome, success probability, verdict and PRR-offline gains. "
-            "Exit code 0 when the risk is within the threshold, 1 when not, 2 on error."
-        ),
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Assess a QGroundControl .plan or QGC WPL 110 mission over a hazard map: risk per "
+        "leg, hazard cause and outcome, success probability, verdict and PRR-offline gains. "
+        "Exit code 0 when the risk is within the threshold, 1 when not, 2 on error."
     )
     parser.add_argument("mission", help="mission file (.plan JSON or QGC WPL 110 text)")
     parser.add_argument(

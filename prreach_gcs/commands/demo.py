@@ -1,66 +1,46 @@
 """``prreach-gcs demo``: the simulator and the service, one mission flown with a hazard mid-flight.
 
 Starts the simulator on a free SITL instance (home at the mission's home) and the service in
-this process, uploads the sample mission as an operator would (over the API link), arms
-through the service's arm authorisation, starts the mission, injects the hazard when the
-vehicle is part-way, waits for the response, lets the flight finish and prints the
-assessment, the event timeline with latencies and the risk-to-go before and after the new
-gains.  The records stay in ``--db``.  Every process it starts is stopped on exit.
+this process, then runs the operator's flight script (:mod:`sim.demo`): upload over the API
+link, arm through the service's arm authorisation, start, inject the hazard part-way, wait for
+the response, let the flight finish.  Prints the assessment, the event timeline with latencies
+and the risk-to-go before and after the new gains; the records stay in ``--db``.  Every
+process it starts is stopped on exit.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-from prreach_gcs.commands.serve import format_event
-from prreach_gcs.domain import OUTCOMES
-from prreach_gcs.link import CommandClient, LinkError, MavlinkEndpoint, MissionClient, ParamClient
-from prreach_gcs.link.commands import wait_for
-from prreach_gcs.maps.registry import load_map, project_root
-from prreach_gcs.mission import MissionError, load_mission
-from prreach_gcs.service.assessment import AssessmentConfig
-from prreach_gcs.service.convert import link_items_from_mission
-from prreach_gcs.service.server import SWITCH_INTERVAL_S, GroundService
-from prreach_gcs.service.vehicle import ServiceConfig, VehicleSession
-from prreach_gcs.store import Event, EventKind, Store, create_store
-from sim.harness import poll_until, running_sim
+from prreach_gcs.domain import OUTCOMES, Outcome
 
-DEFAULT_MISSION = project_root() / "missions" / "center_city_east_short_hop.plan"
+MISSION = Path("missions") / "center_city_east_short_hop.plan"  # under the project root
 SERVICE_SYSID, OPERATOR_SYSID = 245, 250
-ARM, DO_SET_MODE, INJECT_FAILURE = 400, 176, 420
-PX4_AUTO, PX4_AUTO_MISSION = 4, 4
-FAILURE_UNIT = {"motor": 101, "gps": 4}
-FAILURE_TYPE_OK, FAILURE_TYPE_WRONG = 0, 4
-NAV_LAND = 21
-FLIGHT_TIMEOUT_S, LAND_TIMEOUT_S = 240.0, 90.0  # simulated flight at --speed, in wall seconds
-DEMO_WIND_E_M_S = 10.0
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "demo",
-        help="fly a sample mission in the simulator with a hazard injected mid-flight",
-        description=(
-            "Start the simulator and the service, fly a mission over Philadelphia, inject a "
-            "hazard part-way and print the assessment, the event timeline with latencies and "
-            "the risk-to-go before and after the new gains. Records stay in --db."
-        ),
+def register(parser: argparse.ArgumentParser) -> None:
+    from sim.demo import HAZARDS
+
+    parser.description = (
+        "Start the simulator and the service, fly a mission over Philadelphia, inject a "
+        "hazard part-way and print the assessment, the event timeline with latencies and "
+        "the risk-to-go before and after the new gains. Records stay in --db."
     )
-    parser.add_argument("--mission", default=str(DEFAULT_MISSION), help="mission file")
-    parser.add_argument("--hazard", choices=["wind", "motor", "gps"], default="wind")
+    parser.add_argument("--mission", help=f"mission file (default: {MISSION})")
+    parser.add_argument("--hazard", choices=HAZARDS, default="wind")
     parser.add_argument(
         "--db", default="sqlite:///prreach-demo.db", help="SQLAlchemy URL or SQLite file path"
     )
-    parser.add_argument("--threshold", type=float, default=AssessmentConfig().threshold)
+    parser.add_argument(
+        "--threshold", type=float, help="risk per flight above which arming is denied"
+    )
     parser.add_argument(
         "--outcome",
         choices=[o.value for o in OUTCOMES],
-        default="building",
+        default=Outcome.BUILDING.value,
         help="outcome whose gain sets are flown (building: the larger risk in Center City)",
     )
     parser.add_argument("--speed", type=float, default=2.0, help="simulator speed factor")
@@ -75,8 +55,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from prreach_gcs.link import LinkError, MavlinkEndpoint
+    from prreach_gcs.maps.registry import load_map, project_root
+    from prreach_gcs.mission import MissionError, load_mission
+    from prreach_gcs.report.events import timeline
+    from prreach_gcs.service.assessment import AssessmentConfig
+    from prreach_gcs.service.convert import link_items_from_mission
+    from prreach_gcs.service.server import SWITCH_INTERVAL_S, GroundService
+    from prreach_gcs.service.vehicle import ServiceConfig, VehicleSession
+    from prreach_gcs.store import EventKind, create_store
+    from sim.demo import DemoFlight, fly
+    from sim.harness import poll_until, running_sim
+
+    mission_path = Path(args.mission) if args.mission else project_root() / MISSION
     try:
-        mission = load_mission(args.mission)
+        mission = load_mission(mission_path)
         hazard_map = load_map("default")
     except (MissionError, OSError, ValueError) as error:
         print(f"prreach-gcs demo: error: {error}", file=sys.stderr)
@@ -86,8 +79,22 @@ def run(args: argparse.Namespace) -> int:
     store = create_store(args.db)
     first_event = max((event.id for event in store.events()), default=0)
     config = ServiceConfig(
-        assessment=AssessmentConfig(threshold=args.threshold, primary_outcome=args.outcome)
+        assessment=AssessmentConfig(threshold=args.threshold, primary_outcome=Outcome(args.outcome))
     )
+    flight = DemoFlight(
+        name=mission_path.name,
+        items=link_items_from_mission(mission),
+        cruise_speed_m_s=mission.cruise_speed_m_s,
+        hazard=args.hazard,
+        inject_seq=max(1, round(args.inject_at * len(mission.items))),
+        service_sysid=SERVICE_SYSID,
+    )
+
+    def responded(session: VehicleSession) -> bool:
+        done = (EventKind.VERIFIED, EventKind.REFUSED, EventKind.FAILED)
+        events = session.store.events(vehicle_id=session.vehicle_id, kinds=done)
+        return any("gain_id" in e.details or e.details.get("stage") == "response" for e in events)
+
     with (
         tempfile.TemporaryDirectory(prefix="prreach-demo-") as log_dir,
         running_sim(
@@ -96,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
             extra_args=("--home", f"{home.latitude_deg},{home.longitude_deg},{home.altitude_m}"),
         ) as sim,
     ):
+        vehicle = 1 + sim.instance
         service = GroundService(
             [f"udpin:127.0.0.1:{sim.ports['gcs_client']}"],
             store=store, hazard_map=hazard_map, config=config, sysid=SERVICE_SYSID,
@@ -104,8 +112,19 @@ def run(args: argparse.Namespace) -> int:
             sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]),
             sysid=OPERATOR_SYSID, compid=190,
         )  # fmt: skip
+
+        def session() -> VehicleSession:
+            return poll_until(lambda: service.session(vehicle), 15.0, "the service to see it")
+
+        def assessed() -> str:
+            if not session().assessed.wait(120.0):
+                raise TimeoutError("no assessment within 120 s")
+            result = session().assessment
+            return f"assessment: {result.verdict.value}, risk {result.risk:.3g}"
+
         try:
-            code = _fly(args, mission, sim, service, operator)
+            code = fly(operator, vehicle, flight, assessed=assessed,
+                       responded=lambda: responded(session()))  # fmt: skip
         except (LinkError, TimeoutError) as error:
             print(f"prreach-gcs demo: error: {error}\n--- simulator log ---\n"
                   f"{sim.log_text()[-2000:]}", file=sys.stderr)  # fmt: skip
@@ -113,118 +132,9 @@ def run(args: argparse.Namespace) -> int:
         finally:
             operator.close()
             service.stop()
-    _print_summary(store, first_event)
+    lines = timeline(store.events(after_id=first_event))
+    if lines:
+        print("\n".join(lines))
     store.dispose()
     print(f"records kept in {args.db}")
     return code
-
-
-def _fly(args, mission, sim, service: GroundService, operator: MavlinkEndpoint) -> int:
-    vehicle = 1 + sim.instance
-    if wait_for(operator, lambda m: m.name == "HEARTBEAT", 15.0) is None:
-        raise TimeoutError("the simulator sent no HEARTBEAT")
-    params = ParamClient(operator, vehicle)
-    for name, value, kind in (("COM_ARM_AUTH_ID", SERVICE_SYSID, 6), ("COM_ARM_AUTH_REQ", 1, 6),
-                              ("COM_ARM_AUTH_TO", 5.0, 9), ("SYS_FAILURE_EN", 1, 6),
-                              ("MPC_XY_CRUISE", mission.cruise_speed_m_s, 9)):  # fmt: skip
-        params.set(name, value, kind)
-    print(f"uploading {Path(args.mission).name} ({len(mission.items)} items)")
-    MissionClient(operator, vehicle).upload(link_items_from_mission(mission))
-    session = poll_until(lambda: service.session(vehicle), 15.0, "the service to see the vehicle")
-    if not session.assessed.wait(120.0):
-        raise TimeoutError("no assessment within 120 s")
-    print(f"assessment: {session.assessment.verdict.value}, risk {session.assessment.risk:.3g}")
-    ack = CommandClient(operator, vehicle, timeout_s=6.0, retries=1).long(ARM, 1.0)
-    if not ack.accepted:
-        print(f"arming denied by the service (MAV_RESULT {ack.result}); the mission is not flown")
-        return 1
-    commands = CommandClient(operator, vehicle, timeout_s=1.0)
-    commands.long(DO_SET_MODE, 1.0, PX4_AUTO, PX4_AUTO_MISSION)
-    inject_seq = max(1, round(args.inject_at * len(mission.items)))
-    poll_until(lambda: _mission_seq(operator) >= inject_seq, 300.0, f"mission item {inject_seq}")
-    print(f"injecting {args.hazard} at mission item {inject_seq}")
-    _inject(args.hazard, params, commands, on=True)
-    poll_until(lambda: _responded(session), 60.0, "the service's response")
-    # The fault has been answered; clearing it lets the demo's flight end on its own.
-    time.sleep(5.0)
-    _inject(args.hazard, params, commands, on=False)
-    _finish(operator, commands)
-    return 0
-
-
-def _inject(hazard: str, params: ParamClient, commands: CommandClient, *, on: bool) -> None:
-    if hazard == "wind":
-        params.set("SIH_WIND_E", DEMO_WIND_E_M_S if on else 0.0, 9)
-        return
-    kind = FAILURE_TYPE_WRONG if on else FAILURE_TYPE_OK
-    ack = commands.long(INJECT_FAILURE, FAILURE_UNIT[hazard], kind, 1)
-    if not ack.accepted:
-        raise LinkError(f"MAV_CMD_INJECT_FAILURE refused (result {ack.result})")
-
-
-def _finish(operator: MavlinkEndpoint, commands: CommandClient) -> None:
-    """Wait for the mission to land; command a landing if it takes too long."""
-    try:
-        poll_until(lambda: _landed(operator), FLIGHT_TIMEOUT_S, "the end of the flight")
-        return
-    except TimeoutError:
-        print(f"the mission did not end within {FLIGHT_TIMEOUT_S:.0f} s; commanding LAND")
-    commands.long(NAV_LAND, 0.0, 0.0, 0.0, float("nan"), float("nan"), float("nan"), float("nan"))
-    try:
-        poll_until(lambda: _landed(operator), LAND_TIMEOUT_S, "the landing")
-    except TimeoutError:
-        print("still airborne; stopping the simulator")
-
-
-def _mission_seq(link: MavlinkEndpoint) -> int:
-    current = wait_for(link, lambda m: m.name == "MISSION_CURRENT", 2.0)
-    return -1 if current is None else int(current["seq"])
-
-
-def _landed(link: MavlinkEndpoint) -> bool:
-    heartbeat = wait_for(link, lambda m: m.name == "HEARTBEAT" and m.compid == 1, 2.0)
-    return heartbeat is not None and not heartbeat["base_mode"] & 128
-
-
-def _responded(session: VehicleSession) -> bool:
-    done = (EventKind.VERIFIED, EventKind.REFUSED, EventKind.FAILED)
-    events = session.store.events(vehicle_id=session.vehicle_id, kinds=done)
-    return any("gain_id" in e.details or e.details.get("stage") == "response" for e in events)
-
-
-def _print_summary(store: Store, after_id: int) -> None:
-    events = store.events(after_id=after_id)
-    if not events:
-        return
-    print("\nevent timeline (t from the first event; latency from hazard detection):")
-    start_s = events[0].monotonic_s
-    for event in events:
-        print(f"  t = {event.monotonic_s - start_s:7.3f} s  {format_event(event)}")
-    _print_response(events)
-
-
-def _print_response(events: list[Event]) -> None:
-    detected = next((e for e in events if e.kind is EventKind.HAZARD_DETECTED), None)
-    if detected is None:
-        print("no hazard detected")
-        return
-    print(f"\nhazard: {detected.details.get('cause')} ({detected.details.get('signal')})")
-    for event in events:
-        if event.id <= detected.id:
-            continue
-        latency_ms = (event.monotonic_s - detected.monotonic_s) * 1e3
-        if event.kind is EventKind.SOLVE_FINISHED:
-            details = event.details
-            print(
-                f"  solve finished  +{latency_ms:6.0f} ms (solve {details['solve_time_s']:.3f}"
-                f" s, verified {details['verified']}); risk over the solved window "
-                f"{details['risk_before']:.4g} -> {details['risk_after']:.4g}"
-            )
-        elif event.kind is EventKind.RISK_TO_GO:
-            before, after = event.details["before"], event.details["after"]
-            change = f" ({(after - before) / before:+.2%})" if before > 0 else ""
-            print(f"  risk-to-go for the rest of the flight: {before:.4g} with the gains flown "
-                  f"before -> {after:.4g} with the new ones{change}")  # fmt: skip
-        elif event.kind in (EventKind.VERIFIED, EventKind.REFUSED, EventKind.FAILED):
-            shown = json.dumps({k: event.details.get(k) for k in ("origin", "gain_id", "message")})
-            print(f"  {event.kind.value:<15} +{latency_ms:6.0f} ms {shown}")

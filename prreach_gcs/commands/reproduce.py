@@ -14,12 +14,8 @@ from pathlib import Path
 MAPS = ("paper", "philadelphia")
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "reproduce",
-        help="reproduce the paper's Tables I-III and Figures 1-2 (paper grids, Philadelphia)",
-        description=(__doc__ or "").splitlines()[0],
-    )
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.description = (__doc__ or "").splitlines()[0]
     parser.add_argument("--out", required=True, type=Path, help="output directory")
     parser.add_argument("--trials", type=int, default=100, help="experiment-2 flights (100)")
     parser.add_argument("--map", choices=[*MAPS, "all"], default="all", help="maps (all)")

@@ -16,24 +16,21 @@ import threading
 
 from prreach_gcs.maps.errors import MapDataError
 from prreach_gcs.maps.registry import load_map
+from prreach_gcs.report.events import format_event
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.hazards import HazardConfig
 from prreach_gcs.service.server import DEFAULT_URL, SWITCH_INTERVAL_S, GroundService
 from prreach_gcs.service.vehicle import ServiceConfig
 from prreach_gcs.store import DEFAULT_URL as DEFAULT_DB
-from prreach_gcs.store import Event, Store, create_store
+from prreach_gcs.store import Store, create_store
 
 DEFAULTS = ServiceConfig()
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "serve",
-        help="run the ground risk service (assessment, arm gate, hazard response)",
-        description=(
-            "Link to vehicles (our simulator or a PX4), assess their missions, answer arm "
-            "authorisation, detect hazard causes and upload verified risk-bounded gain sets."
-        ),
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Link to vehicles (our simulator or a PX4), assess their missions, answer arm "
+        "authorisation, detect hazard causes and upload verified risk-bounded gain sets."
     )
     parser.add_argument(
         "--mavlink",
@@ -120,18 +117,3 @@ def _tail_events(store: Store, stop: threading.Event, duration_s: float | None) 
             remaining -= 0.25
             if remaining <= 0:
                 return
-
-
-def format_event(event: Event) -> str:
-    details = ", ".join(f"{k}={_short(v)}" for k, v in event.details.items())
-    return (
-        f"{event.wall_time:%H:%M:%S.%f}"[:-3]
-        + f" vehicle {event.vehicle_id} {event.kind.value}: {details}"
-    )
-
-
-def _short(value: object) -> str:
-    if isinstance(value, float):
-        return f"{value:.4g}"
-    text = str(value)
-    return text if len(text) <= 60 else text[:57] + "..."

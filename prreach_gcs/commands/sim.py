@@ -5,14 +5,10 @@ from __future__ import annotations
 import argparse
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     from sim.options import add_arguments
 
-    parser = subparsers.add_parser(
-        "sim",
-        help="run a PX4-style SITL simulator",
-        description="PX4-style SITL simulator of the linearised quadrotor (PX4 SITL ports).",
-    )
+    parser.description = "PX4-style SITL simulator of the linearised quadrotor (PX4 SITL ports)."
     add_arguments(parser)
     parser.set_defaults(func=_run)
 

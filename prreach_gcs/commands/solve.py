@@ -10,14 +10,10 @@ from pathlib import Path
 from prreach_gcs.domain import HAZARD_CAUSES, OUTCOMES, Outcome
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "solve",
-        help="one risk-bounded gain solve (PRR-offline or PRR-online) on a CONOPS",
-        description=(
-            "Solve for risk-bounded gains on the paper's CONOPS (a 2 x 2 initial box centred at "
-            "(5.5, 6), target at the origin) and print or write a self-contained JSON result."
-        ),
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Solve for risk-bounded gains on the paper's CONOPS (a 2 x 2 initial box centred at "
+        "(5.5, 6), target at the origin) and print or write a self-contained JSON result."
     )
     parser.add_argument(
         "--cause",

@@ -4,8 +4,8 @@ A UDP endpoint with plain-data messages, a router for concurrent consumers, and 
 side of the mission, parameter and gain-set protocols.
 """
 
-from prreach_gcs.link.commands import CommandAck, CommandClient, wait_for
-from prreach_gcs.link.endpoint import MavlinkEndpoint, Message, Transport, message_id
+from prreach_gcs.link.commands import CommandAck, CommandClient, send_command_ack, wait_for
+from prreach_gcs.link.endpoint import MavlinkEndpoint, Message, Transport, message_id, open_endpoint
 from prreach_gcs.link.errors import LinkError, LinkTimeoutError, ProtocolError
 from prreach_gcs.link.gains import (
     GAIN_ID_PARAM,
@@ -52,6 +52,8 @@ __all__ = [
     "float32",
     "gain_param_name",
     "message_id",
+    "open_endpoint",
+    "send_command_ack",
     "upload_gain_set",
     "wait_for",
 ]

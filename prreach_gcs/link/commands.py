@@ -10,8 +10,9 @@ from dataclasses import dataclass
 from prreach_gcs.link.client import LinkClient
 from prreach_gcs.link.endpoint import Message, Transport
 from prreach_gcs.link.errors import LinkTimeoutError
+from prreach_gcs.link.ids import Result
 
-__all__ = ["CommandAck", "CommandClient", "wait_for"]
+__all__ = ["CommandAck", "CommandClient", "send_command_ack", "wait_for"]
 
 
 def wait_for(
@@ -35,6 +36,26 @@ def wait_for(
     return None
 
 
+def send_command_ack(
+    transport: Transport,
+    request: Message,
+    result: int,
+    *,
+    progress: int = 0,
+    result_param2: int = 0,
+) -> None:
+    """Answer the COMMAND_LONG ``request`` with a COMMAND_ACK addressed to its sender."""
+    transport.send(
+        "COMMAND_ACK",
+        command=int(request["command"]),
+        result=int(result),
+        progress=progress,
+        result_param2=result_param2,
+        target_system=request.sysid,
+        target_component=request.compid,
+    )
+
+
 @dataclass(frozen=True)
 class CommandAck:
     """A vehicle's COMMAND_ACK: ``result`` is a MAV_RESULT value (0 = accepted)."""
@@ -46,7 +67,7 @@ class CommandAck:
 
     @property
     def accepted(self) -> bool:
-        return self.result == 0
+        return self.result == Result.ACCEPTED
 
 
 class CommandClient(LinkClient):

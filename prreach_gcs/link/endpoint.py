@@ -245,3 +245,15 @@ class MavlinkEndpoint:
 
     def __exit__(self, *_exc: object) -> None:
         self.close()
+
+
+def open_endpoint(url: str, *, sysid: int, compid: int) -> MavlinkEndpoint:
+    """An endpoint for ``udpin:HOST:PORT`` or ``udpout:HOST:PORT``."""
+    scheme, _, address = url.partition(":")
+    host, _, port_text = address.rpartition(":")
+    if scheme not in ("udpin", "udpout") or not host or not port_text.isdigit():
+        raise ValueError(f"MAVLink URL {url!r}: expected udpin:HOST:PORT or udpout:HOST:PORT")
+    port = int(port_text)
+    if scheme == "udpin":
+        return MavlinkEndpoint(port, None, sysid=sysid, compid=compid, local_host=host)
+    return MavlinkEndpoint(0, (host, port), sysid=sysid, compid=compid, local_host="0.0.0.0")

@@ -1,8 +1,10 @@
-"""Plain telemetry samples the hazard detectors read, one per MAVLink message they use.
+"""Typed telemetry samples: decoded MAVLink messages in SI units, for the service to read.
 
-The link layer (or a test) builds these from ``SYS_STATUS``, ``ESTIMATOR_STATUS``,
-``GPS_RAW_INT``, ``WIND_COV`` and ``STATUSTEXT``; nothing here knows pymavlink.  ``time_s``
-is the monotonic receive time; ``None`` lets the detector read its own clock.
+:func:`sample_from_message` builds the hazard detector's samples from ``SYS_STATUS``,
+``ESTIMATOR_STATUS``, ``GPS_RAW_INT``, ``WIND_COV`` and ``STATUSTEXT`` (``time_s`` is the
+monotonic receive time; ``None`` lets the detector read its own clock).  :func:`home_position`,
+:func:`local_position` and :func:`is_armed` decode the vehicle state the session tracks, so
+that no raw field (degE7, millimetres, mode bits) leaves the link.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from prreach_gcs.link.endpoint import Message
+from prreach_gcs.link.ids import EstimatorFlag, ModeFlag, Sensor
 
 __all__ = [
     "ESTIMATOR_GPS_GLITCH",
@@ -17,18 +20,21 @@ __all__ = [
     "SENSOR_MOTOR_OUTPUTS",
     "EstimatorStatus",
     "GpsRawInt",
+    "HomePosition",
+    "LocalPosition",
     "StatusText",
     "SysStatus",
     "Telemetry",
     "WindCov",
+    "home_position",
+    "is_armed",
+    "local_position",
     "sample_from_message",
 ]
 
-# MAV_SYS_STATUS_SENSOR bits.
-SENSOR_GPS = 0x20
-SENSOR_MOTOR_OUTPUTS = 0x8000
-# ESTIMATOR_STATUS_FLAGS.
-ESTIMATOR_GPS_GLITCH = 0x400
+SENSOR_GPS = Sensor.GPS
+SENSOR_MOTOR_OUTPUTS = Sensor.MOTOR_OUTPUTS
+ESTIMATOR_GPS_GLITCH = EstimatorFlag.GPS_GLITCH
 # GPS_RAW_INT.eph when unknown.
 EPH_UNKNOWN = 65535
 
@@ -112,3 +118,39 @@ def sample_from_message(message: Message, time_s: float | None = None) -> Teleme
             text = text.decode("utf-8", "replace")
         return StatusText(fields["severity"], text.rstrip("\x00"), time_s)
     return None
+
+
+@dataclass(frozen=True)
+class HomePosition:
+    """``HOME_POSITION``: WGS84 degrees and metres above mean sea level."""
+
+    latitude_deg: float
+    longitude_deg: float
+    altitude_m: float
+
+
+@dataclass(frozen=True)
+class LocalPosition:
+    """``LOCAL_POSITION_NED``: position (m) and velocity (m/s) from the vehicle's origin."""
+
+    position_ned_m: tuple[float, float, float]
+    velocity_ned_m_s: tuple[float, float, float]
+
+
+def home_position(message: Message) -> HomePosition:
+    """Decode a ``HOME_POSITION`` (degE7 and millimetres on the wire)."""
+    return HomePosition(
+        message["latitude"] / 1e7, message["longitude"] / 1e7, message["altitude"] / 1e3
+    )
+
+
+def local_position(message: Message) -> LocalPosition:
+    """Decode a ``LOCAL_POSITION_NED``."""
+    position = (float(message["x"]), float(message["y"]), float(message["z"]))
+    velocity = (float(message["vx"]), float(message["vy"]), float(message["vz"]))
+    return LocalPosition(position, velocity)
+
+
+def is_armed(heartbeat: Message) -> bool:
+    """Whether a ``HEARTBEAT`` says the vehicle is armed (``MAV_MODE_FLAG_SAFETY_ARMED``)."""
+    return bool(heartbeat["base_mode"] & ModeFlag.SAFETY_ARMED)

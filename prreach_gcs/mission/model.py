@@ -12,12 +12,12 @@ import hashlib
 import json
 import math
 from dataclasses import dataclass, field
-from enum import IntEnum
 from pathlib import Path
 
 import numpy as np
 
 from prreach_gcs.geodesy import LocalFrame
+from prreach_gcs.link.ids import AMSL_FRAMES, HOME_RELATIVE_FRAMES, Command, Frame
 from prreach_gcs.mission.errors import MissionError, MissionFormatError
 
 __all__ = [
@@ -31,38 +31,6 @@ __all__ = [
 
 # PX4's MPC_XY_CRUISE default, used when a file does not say (WPL never does).
 DEFAULT_CRUISE_SPEED_M_S = 5.0
-
-
-class Command(IntEnum):
-    """MAVLink ``MAV_CMD`` ids the leg expansion understands."""
-
-    NAV_WAYPOINT = 16
-    NAV_LOITER_UNLIM = 17
-    NAV_LOITER_TURNS = 18
-    NAV_LOITER_TIME = 19
-    NAV_RETURN_TO_LAUNCH = 20
-    NAV_LAND = 21
-    NAV_TAKEOFF = 22
-    NAV_LOITER_TO_ALT = 31
-    NAV_SPLINE_WAYPOINT = 82
-    DO_JUMP = 177
-    DO_CHANGE_SPEED = 178
-
-
-class Frame(IntEnum):
-    """MAVLink ``MAV_FRAME`` values that occur in missions."""
-
-    GLOBAL = 0  # altitude above mean sea level
-    MISSION = 2  # no position (DO_ commands)
-    GLOBAL_RELATIVE_ALT = 3  # altitude above home
-    GLOBAL_INT = 5
-    GLOBAL_RELATIVE_ALT_INT = 6
-    GLOBAL_TERRAIN_ALT = 10
-    GLOBAL_TERRAIN_ALT_INT = 11
-
-
-AMSL_FRAMES = frozenset({Frame.GLOBAL, Frame.GLOBAL_INT})
-RELATIVE_FRAMES = frozenset({Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_RELATIVE_ALT_INT})
 
 
 @dataclass(frozen=True)
@@ -154,9 +122,10 @@ def absolute_altitude_m(item: MissionItem, home_altitude_m: float, index: int) -
     """Item altitude above mean sea level, from its MAVLink frame."""
     if item.frame in AMSL_FRAMES:
         return item.altitude_m
-    if item.frame in RELATIVE_FRAMES:
+    if item.frame in HOME_RELATIVE_FRAMES:
         return home_altitude_m + item.altitude_m
-    # Terrain frames need a terrain model we do not have; guessing flat ground would hide it.
+    # Terrain frames (MAV_FRAME: above ground level) need a terrain model we do not have;
+    # reading them as above home would hide the difference wherever the ground is not flat.
     raise MissionError(
         f"item {index} (command {item.command}) uses frame {item.frame}; only global (0, 5) and "
         "relative-to-home (3, 6) altitudes are supported"

@@ -11,17 +11,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from prreach_gcs.link.ids import GLOBAL_FRAMES
 from prreach_gcs.link.mission import MissionItem as LinkItem
 from prreach_gcs.mission import DEFAULT_CRUISE_SPEED_M_S, Home, Mission, MissionItem
-from prreach_gcs.mission.model import AMSL_FRAMES, RELATIVE_FRAMES, Frame
 
 __all__ = ["INT32_MAX", "link_items_from_mission", "mission_from_link_items"]
 
 INT32_MAX = 2**31 - 1
 DEG_E7 = 1e7
-GLOBAL_FRAMES = (
-    AMSL_FRAMES | RELATIVE_FRAMES | {Frame.GLOBAL_TERRAIN_ALT, Frame.GLOBAL_TERRAIN_ALT_INT}
-)
 
 
 def mission_from_link_items(

@@ -13,36 +13,23 @@ import threading
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 
-from prreach_gcs.link import LinkRouter, MavlinkEndpoint
+from prreach_gcs.link import LinkRouter, open_endpoint
+from prreach_gcs.link.ids import MavAutopilot, MavType
 from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.service.vehicle import ServiceConfig, VehicleSession
 from prreach_gcs.store import Store
 
-__all__ = ["DEFAULT_URL", "SWITCH_INTERVAL_S", "GroundService", "open_endpoint"]
+__all__ = ["DEFAULT_URL", "SWITCH_INTERVAL_S", "GroundService"]
 
 log = logging.getLogger(__name__)
 
 DEFAULT_URL = "udpin:0.0.0.0:14550"
-MAV_TYPE_GCS = 6
-MAV_AUTOPILOT_INVALID = 8
 AUTOPILOT_COMPONENT = 1
 # Interpreter thread switch interval for processes running the service (``sys.setswitchinterval``,
 # set by the commands, which own the process).  A solve in a worker thread holds the GIL for
 # the default 5 ms between switches, and a gain upload is ~100 round trips that each wait for
 # a switch: 0.5 ms keeps the upload's tail short while solves run.
 SWITCH_INTERVAL_S = 0.0005
-
-
-def open_endpoint(url: str, *, sysid: int, compid: int) -> MavlinkEndpoint:
-    """An endpoint for ``udpin:HOST:PORT`` or ``udpout:HOST:PORT``."""
-    scheme, _, address = url.partition(":")
-    host, _, port_text = address.rpartition(":")
-    if scheme not in ("udpin", "udpout") or not host or not port_text.isdigit():
-        raise ValueError(f"MAVLink URL {url!r}: expected udpin:HOST:PORT or udpout:HOST:PORT")
-    port = int(port_text)
-    if scheme == "udpin":
-        return MavlinkEndpoint(port, None, sysid=sysid, compid=compid, local_host=host)
-    return MavlinkEndpoint(0, (host, port), sysid=sysid, compid=compid, local_host="0.0.0.0")
 
 
 class GroundService:
@@ -104,7 +91,7 @@ class GroundService:
             for message in channel.poll(0.2):
                 if message.name != "HEARTBEAT" or message.compid != AUTOPILOT_COMPONENT:
                     continue
-                if message["type"] == MAV_TYPE_GCS or message["autopilot"] == MAV_AUTOPILOT_INVALID:
+                if message["type"] == MavType.GCS or message["autopilot"] == MavAutopilot.INVALID:
                     continue
                 self._ensure_session(url, router, message.sysid)
         channel.close()

@@ -32,10 +32,12 @@ from prreach_gcs.link import (
     MissionClient,
     ParamClient,
     message_id,
+    send_command_ack,
     upload_gain_set,
 )
 from prreach_gcs.link.gains import GAIN_ID_PARAM
-from prreach_gcs.link.telemetry import sample_from_message
+from prreach_gcs.link.ids import Command, Result
+from prreach_gcs.link.telemetry import home_position, is_armed, local_position, sample_from_message
 from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.mission import Home, Mission, MissionError, format_plan
 from prreach_gcs.service.arm import arm_decision
@@ -52,8 +54,6 @@ __all__ = ["ServiceConfig", "VehicleSession"]
 
 log = logging.getLogger(__name__)
 
-ARM_AUTHORIZATION_REQUEST = 3001
-SET_MESSAGE_INTERVAL = 511
 HAZARD_MESSAGES = (
     "SYS_STATUS",
     "ESTIMATOR_STATUS",
@@ -61,8 +61,6 @@ HAZARD_MESSAGES = (
     "WIND_COV",
     "LOCAL_POSITION_NED",
 )
-MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED = 0, 2
-MAV_MODE_FLAG_SAFETY_ARMED = 128
 
 
 @dataclass(frozen=True)
@@ -191,7 +189,7 @@ class VehicleSession:
             self._event(EventKind.CONNECTED)
             self._sync.submit(self._safely, self._request_rates)
             self._schedule_sync()
-        armed = bool(message["base_mode"] & MAV_MODE_FLAG_SAFETY_ARMED)
+        armed = is_armed(message)
         if armed and not self._armed:
             flight = self.store.start_flight(self.vehicle_id, mission_id=self.mission_record_id)
             self.flight_id = flight.id
@@ -201,9 +199,8 @@ class VehicleSession:
         self._armed = armed
 
     def _home_position(self, message: Message, _now_s: float) -> None:
-        home = Home(
-            message["latitude"] / 1e7, message["longitude"] / 1e7, message["altitude"] / 1e3
-        )
+        decoded = home_position(message)
+        home = Home(decoded.latitude_deg, decoded.longitude_deg, decoded.altitude_m)
         if home != self.home:
             self.home = home
             # Building the transformers takes tens of ms: once per home, not per hazard.
@@ -211,10 +208,9 @@ class VehicleSession:
             self._schedule_sync()
 
     def _local_position(self, message: Message, now_s: float) -> None:
+        decoded = local_position(message)
         self.kinematics = _Kinematics(
-            now_s,
-            np.array([message["x"], message["y"], message["z"]], dtype=float),
-            np.array([message["vx"], message["vy"], message["vz"]], dtype=float),
+            now_s, np.array(decoded.position_ned_m), np.array(decoded.velocity_ned_m_s)
         )
 
     def _mission_current(self, message: Message, _now_s: float) -> None:
@@ -225,7 +221,7 @@ class VehicleSession:
 
     def _command_long(self, message: Message, _now_s: float) -> None:
         if (
-            int(message["command"]) != ARM_AUTHORIZATION_REQUEST
+            int(message["command"]) != Command.ARM_AUTHORIZATION_REQUEST
             or int(message["target_system"]) != self.gcs_sysid
         ):
             return
@@ -241,14 +237,12 @@ class VehicleSession:
         # Persist the decision before the vehicle can act on it: the record leads the deed.
         kind = EventKind.ARM_GRANTED if decision.granted else EventKind.ARM_DENIED
         self._event(kind, reason=int(decision.reason), message=decision.message, sha256=sha)
-        self.router.send(
-            "COMMAND_ACK",
-            command=ARM_AUTHORIZATION_REQUEST,
-            result=MAV_RESULT_ACCEPTED if decision.granted else MAV_RESULT_DENIED,
+        send_command_ack(
+            self.router,
+            message,
+            Result.ACCEPTED if decision.granted else Result.DENIED,
             progress=int(decision.reason),
             result_param2=int(self.config.arm_validity_s) if decision.granted else 0,
-            target_system=message.sysid,
-            target_component=message.compid,
         )
 
     def _tick(self) -> None:
@@ -265,7 +259,7 @@ class VehicleSession:
         commands = CommandClient(self._transfers, self.sysid)
         for name in HAZARD_MESSAGES:
             try:
-                ack = commands.long(SET_MESSAGE_INTERVAL, message_id(name), interval_us)
+                ack = commands.long(Command.SET_MESSAGE_INTERVAL, message_id(name), interval_us)
             except LinkError as error:
                 log.warning("vehicle %d: no answer to SET_MESSAGE_INTERVAL: %s", self.sysid, error)
                 return
