@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 from pyproj import Transformer
 
 __all__ = ["LocalFrame"]
@@ -36,7 +37,9 @@ class LocalFrame:
             self, "_inverse", Transformer.from_crs(local, "EPSG:4326", always_xy=True)
         )
 
-    def to_ned(self, lat_deg, lon_deg, alt_m=None) -> np.ndarray:
+    def to_ned(
+        self, lat_deg: ArrayLike, lon_deg: ArrayLike, alt_m: ArrayLike | None = None
+    ) -> np.ndarray:
         """``(..., 3)`` north, east, down in metres (down = home altitude - altitude)."""
         east, north = self._forward.transform(
             np.asarray(lon_deg, float), np.asarray(lat_deg, float)
@@ -45,7 +48,9 @@ class LocalFrame:
         down = self.alt_m - np.asarray(alt, float)
         return np.stack(np.broadcast_arrays(north, east, down), axis=-1)
 
-    def to_wgs84(self, north_m, east_m, down_m=0.0) -> np.ndarray:
+    def to_wgs84(
+        self, north_m: ArrayLike, east_m: ArrayLike, down_m: ArrayLike = 0.0
+    ) -> np.ndarray:
         """``(..., 3)`` latitude, longitude (degrees) and altitude (m) of NED points."""
         lon, lat = self._inverse.transform(np.asarray(east_m, float), np.asarray(north_m, float))
         alt = self.alt_m - np.asarray(down_m, float)

@@ -79,7 +79,10 @@ def run(args: argparse.Namespace) -> int:
     store = create_store(args.db)
     first_event = max((event.id for event in store.events()), default=0)
     config = ServiceConfig(
-        assessment=AssessmentConfig(threshold=args.threshold, primary_outcome=Outcome(args.outcome))
+        assessment=AssessmentConfig(
+            primary_outcome=Outcome(args.outcome),
+            **({} if args.threshold is None else {"threshold": args.threshold}),
+        )
     )
     flight = DemoFlight(
         name=mission_path.name,

@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import shapely
@@ -148,7 +149,9 @@ class GridMap(HazardMap):
         dy = (t1 - t0) * edge[..., 1:2]
         return (antiderivative * dy).sum(axis=(-2, -1))
 
-    def _edge_pieces(self, vertices: np.ndarray):
+    def _edge_pieces(
+        self, vertices: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Edges, piece bounds ``t0 < t1`` in [0, 1] split at grid lines, piece midpoints."""
         edge = np.roll(vertices, -1, axis=-2) - vertices
         # Only grid lines the batch can cross: footprints are small against a city-sized grid.
@@ -165,7 +168,9 @@ class GridMap(HazardMap):
         mid = vertices[..., None, :] + (0.5 * (t0 + t1))[..., None] * edge[..., None, :]
         return edge, t0, t1, mid
 
-    def _cell_index(self, points: np.ndarray):
+    def _cell_index(
+        self, points: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         ny, nx = self.values.shape
         xmin, xmax, ymin, ymax = self.extent
         ix = np.floor((points[..., 0] - xmin) / (xmax - xmin) * nx).astype(int)
@@ -177,7 +182,7 @@ class GridMap(HazardMap):
         digest.update(np.ascontiguousarray(self.values, dtype="<f8").tobytes())
         return digest.hexdigest()
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"kind": "grid", "extent": list(self.extent), "values": self.values.tolist()}
 
 
@@ -258,7 +263,10 @@ class SumMap(HazardMap):
         )
 
     def value_at(self, points: np.ndarray) -> np.ndarray:
-        return sum(m.value_at(points) for m in self.maps)
+        total = self.maps[0].value_at(points)
+        for hazard_map in self.maps[1:]:
+            total = total + hazard_map.value_at(points)
+        return total
 
     def _integrate_geometry(self, polygon: shapely.Polygon) -> float:
         return float(sum(m._integrate_geometry(polygon) for m in self.maps))

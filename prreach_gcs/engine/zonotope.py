@@ -10,7 +10,7 @@ McMullen, ``area = 4 sum_{i<j} |det(g_i, g_j)|``, equal to the shoelace area of 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -65,14 +65,14 @@ class Zonotope:
         return cls(center, generators)
 
     @classmethod
-    def from_dict(cls, data: dict) -> Zonotope:
+    def from_dict(cls, data: dict[str, Any]) -> Zonotope:
         """Inverse of :meth:`to_dict` (generators listed as columns)."""
         center = np.asarray(data["center"], dtype=float)
         columns = np.asarray(data.get("generators", []), dtype=float)
         generators = columns.T if columns.size else np.zeros((center.size, 0))
         return cls(center, generators)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """JSON-friendly form: ``{"center": [...], "generators": [[column], ...]}``."""
         return {"center": self.center.tolist(), "generators": self.generators.T.tolist()}
 

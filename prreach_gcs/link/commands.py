@@ -6,6 +6,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 from prreach_gcs.link.client import LinkClient
 from prreach_gcs.link.endpoint import Message, Transport
@@ -36,8 +37,14 @@ def wait_for(
     return None
 
 
+class Sender(Protocol):
+    """Anything that sends a message by name (an endpoint, a router)."""
+
+    def send(self, name: str, **fields: Any) -> None: ...
+
+
 def send_command_ack(
-    transport: Transport,
+    transport: Sender,
     request: Message,
     result: int,
     *,

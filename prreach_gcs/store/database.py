@@ -48,7 +48,7 @@ def _sqlite_engine(url: str, *, echo: bool) -> Engine:
         # connection is not safe for concurrent use, so in-memory stores are for tests.
         kwargs["poolclass"] = StaticPool
     else:
-        Path(parsed.database).expanduser().parent.mkdir(parents=True, exist_ok=True)
+        Path(parsed.database or "").expanduser().parent.mkdir(parents=True, exist_ok=True)
     engine = create_engine(url, echo=echo, **kwargs)
     event.listen(engine, "connect", _sqlite_connect)
     event.listen(engine, "begin", _sqlite_begin)

@@ -367,6 +367,6 @@ class Store:
             raise NotFoundError(f"no {model.__tablename__} row with id {row_id}")
         return row
 
-    def _all(self, query: Select[tuple[Row]]) -> list[Row]:
+    def _all(self, query: Select[Any]) -> list[Row]:
         with self.session() as session:
             return list(session.scalars(query))
