@@ -20,7 +20,9 @@ import numpy as np
 from timing import stats  # bench/timing.py: scripts run from bench/ on sys.path
 from tqdm import tqdm
 
-from prreach_gcs.engine.dynamics import Cause, WindModel
+from prreach_gcs.domain import HAZARD_CAUSES as CAUSES
+from prreach_gcs.domain import OUTCOMES, Cause
+from prreach_gcs.engine.dynamics import WindModel
 from prreach_gcs.engine.optimize import _Objective, _parametrisation, solve_prr
 from prreach_gcs.engine.problem import build_case, footprint_bounds, position_box, state_set
 from prreach_gcs.engine.reach import footprints, reach_operators
@@ -28,10 +30,10 @@ from prreach_gcs.engine.risk import step_risk
 from prreach_gcs.engine.zonotope import Zonotope
 from prreach_gcs.maps.cache import fit_cached
 from prreach_gcs.maps.registry import load_map
+from prreach_gcs.scenarios import PAPER_CONOPS
 
-CAUSES = (Cause.ROTOR, Cause.SENSOR, Cause.WIND)
-OUTCOMES = ("person", "building")
-START, HALF_WIDTH, TARGET = np.array([5.5, 6.0]), 1.0, np.zeros(2)
+START = np.array(PAPER_CONOPS.start_xy)
+HALF_WIDTH, TARGET = PAPER_CONOPS.initial_half_width, np.array(PAPER_CONOPS.target_xy)
 ONLINE_POSITION_HALF_WIDTH = 0.1  # map units: the estimate's uncertainty at the onset
 
 

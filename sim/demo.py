@@ -27,9 +27,8 @@ from prreach_gcs.link.telemetry import is_armed
 from sim.constants import AutoMode, MainMode
 from sim.harness import poll_until
 
-__all__ = ["HAZARDS", "DemoFlight", "fly"]
+__all__ = ["DemoFlight", "fly"]
 
-HAZARDS = ("wind", "motor", "gps")
 FAILURE_UNIT = {"motor": FailureUnit.SYSTEM_MOTOR, "gps": FailureUnit.SENSOR_GPS}
 FLIGHT_TIMEOUT_S, LAND_TIMEOUT_S = 240.0, 90.0  # simulated flight at --speed, in wall seconds
 DEMO_WIND_E_M_S = 10.0

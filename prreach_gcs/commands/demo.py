@@ -19,11 +19,10 @@ from prreach_gcs.domain import OUTCOMES, Outcome
 
 MISSION = Path("missions") / "center_city_east_short_hop.plan"  # under the project root
 SERVICE_SYSID, OPERATOR_SYSID = 245, 250
+HAZARDS = ("wind", "motor", "gps")  # what sim.demo can inject
 
 
 def register(parser: argparse.ArgumentParser) -> None:
-    from sim.demo import HAZARDS
-
     parser.description = (
         "Start the simulator and the service, fly a mission over Philadelphia, inject a "
         "hazard part-way and print the assessment, the event timeline with latencies and "

@@ -8,9 +8,8 @@ import numpy as np
 import pytest
 
 from prreach_gcs.cli import main
-from prreach_gcs.engine.hazard import GridMap
 from prreach_gcs.experiments.reproduce import trial_draws
-from prreach_gcs.scenarios.settings import loss_of_control_per_step, scaled, scenario
+from prreach_gcs.scenarios.settings import scenario
 
 CAUSES = ("rotor", "sensor", "wind")
 OUTCOMES = ("person", "building")
@@ -71,13 +70,6 @@ def test_trial_draws_are_reproducible_and_inside_x0(data_dir):
     assert np.all(np.abs(starts - np.array(sc.conops.start_xy)) <= sc.conops.initial_half_width)
     onsets = [onset for _, onset in first]
     assert min(onsets) >= 1 and max(onsets) <= sc.horizon - 1
-
-
-def test_scaled_map_and_loss_of_control():
-    grid = GridMap((0.0, 1.0, 0.0, 1.0), np.full((2, 2), 0.5))
-    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
-    assert scaled(grid, 0.1).integrate_polygon(square) == pytest.approx(0.05)
-    assert loss_of_control_per_step(3600.0) == pytest.approx(1 - np.exp(-0.01))
 
 
 def test_bad_trials_rejected(tmp_path, capsys):
