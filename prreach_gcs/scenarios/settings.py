@@ -41,8 +41,8 @@ CITY_LQR_Q = np.diag(
 # 690 m in 51 s, about 30 m (a quarter block) per risk step at cruise.
 CITY_PERIOD_STEPS = 240
 # Per-step outcome probability on real maps: P(loss of control in the step) x lambda, the
-# ground-risk construction of JARUS SORA and of the service's assessment (same rate as its
-# AssessmentConfig default).  Without it the paper's product over 25 steps of a city's lambda
+# ground-risk construction of JARUS SORA and of the service's assessment (whose default rate
+# this is).  Without it the paper's product over 25 steps of a city's lambda
 # (person ~0.07, building ~0.42) is ~0.8 and ~1 whatever the gains, and nothing can be
 # compared.  The constraints p_k <= r_k are unchanged by the factor.
 LOSS_OF_CONTROL_PER_H = 0.01
@@ -100,8 +100,9 @@ def scenario(name: str, *, data_dir: str | None = None, degree: int = 3) -> Scen
     raise ValueError(f"unknown reproduction map {name!r}; choose 'paper' or 'philadelphia'")
 
 
-def loss_of_control_per_step(period_s: float) -> float:
-    return float(-np.expm1(-LOSS_OF_CONTROL_PER_H * period_s / 3600.0))
+def loss_of_control_per_step(period_s: float, per_h: float = LOSS_OF_CONTROL_PER_H) -> float:
+    """``q``: probability of losing control within a risk period of ``period_s`` seconds."""
+    return float(-np.expm1(-per_h / 3600.0 * period_s))
 
 
 def scaled(hazard_map: HazardMap, factor: float) -> HazardMap:

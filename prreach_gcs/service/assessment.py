@@ -24,7 +24,6 @@ latency, well under a second), otherwise with the nominal gains.  Both figures a
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -50,6 +49,7 @@ from prreach_gcs.engine.surrogate import fit_surrogate
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.mission import Mission, mission_legs
 from prreach_gcs.mission.legs import Leg
+from prreach_gcs.scenarios.settings import LOSS_OF_CONTROL_PER_H, loss_of_control_per_step
 from prreach_gcs.service.errors import BadInputError
 from prreach_gcs.service.windows import Window, mission_windows
 
@@ -88,7 +88,7 @@ class AssessmentConfig:
     period_steps: int = 10  # N: 100 Hz model steps per risk step (0.1 s)
     horizon: int = 25  # T: risk steps per CONOPS window (the paper's 25)
     position_uncertainty_m: float = 5.0  # half-width of the (x, y) box at each window start
-    loss_of_control_per_h: float = 0.01  # with a hazard cause present; calibrate per airframe
+    loss_of_control_per_h: float = LOSS_OF_CONTROL_PER_H  # with a cause present; per airframe
     wind_m_s: tuple[float, float] = PAPER_WIND  # (north, east) for the wind cause
     causes: tuple[Cause, ...] = HAZARD_CAUSES
     primary_outcome: Outcome = Outcome.PERSON  # whose gain set is flown when a cause appears
@@ -110,7 +110,7 @@ class AssessmentConfig:
     @property
     def step_crash_probability(self) -> float:
         """``q``: probability of losing control within one risk period."""
-        return -math.expm1(-self.loss_of_control_per_h / 3600.0 * self.risk_period_s)
+        return loss_of_control_per_step(self.risk_period_s, self.loss_of_control_per_h)
 
 
 @dataclass
