@@ -16,7 +16,9 @@ MAPS = ("paper", "philadelphia")
 
 def register(parser: argparse.ArgumentParser) -> None:
     parser.description = (__doc__ or "").splitlines()[0]
-    parser.add_argument("--out", required=True, type=Path, help="output directory")
+    parser.add_argument(
+        "--out", type=Path, default=Path("reproduction"), help="output directory (reproduction)"
+    )
     parser.add_argument("--trials", type=int, default=100, help="experiment-2 flights (100)")
     parser.add_argument("--map", choices=[*MAPS, "all"], default="all", help="maps (all)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the trial draws")
