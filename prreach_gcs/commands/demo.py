@@ -17,7 +17,8 @@ from pathlib import Path
 
 from prreach_gcs.domain import OUTCOMES, Outcome
 
-MISSION = Path("missions") / "center_city_east_short_hop.plan"  # under the project root
+# The sample missions ship with the source tree, beside the package.
+MISSION = Path(__file__).resolve().parents[2] / "missions" / "center_city_east_short_hop.plan"
 SERVICE_SYSID, OPERATOR_SYSID = 245, 250
 HAZARDS = ("wind", "motor", "gps")  # what sim.demo can inject
 
@@ -55,7 +56,7 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from prreach_gcs.link import LinkError, MavlinkEndpoint
-    from prreach_gcs.maps.registry import load_map, project_root
+    from prreach_gcs.maps.registry import load_map
     from prreach_gcs.mission import MissionError, load_mission
     from prreach_gcs.report.events import timeline
     from prreach_gcs.service.assessment import AssessmentConfig
@@ -66,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     from sim.demo import DemoFlight, fly
     from sim.harness import poll_until, running_sim
 
-    mission_path = Path(args.mission) if args.mission else project_root() / MISSION
+    mission_path = Path(args.mission) if args.mission else MISSION
     try:
         mission = load_mission(mission_path)
         hazard_map = load_map("default")

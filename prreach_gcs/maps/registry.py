@@ -38,7 +38,6 @@ __all__ = [
     "NamedMap",
     "data_root",
     "load_map",
-    "project_root",
 ]
 
 MAP_NAMES = ("paper", "philadelphia", "default")
@@ -61,10 +60,6 @@ class NamedMap:
     units: str
     description: str
     meta: Mapping[str, object] = field(default_factory=dict)
-
-
-def project_root() -> Path:
-    return Path(__file__).resolve().parents[2]
 
 
 def data_root(data_dir: str | Path | None = None) -> Path | None:
