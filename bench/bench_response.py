@@ -24,6 +24,7 @@ from timing import stats  # bench/timing.py: scripts run from bench/ on sys.path
 
 from prreach_gcs.engine.dynamics import Cause
 from prreach_gcs.link import CommandClient, MavlinkEndpoint, MissionClient, ParamClient, wait_for
+from prreach_gcs.link.ids import Command, FailureType, FailureUnit
 from prreach_gcs.maps.registry import load_map
 from prreach_gcs.mission import load_mission
 from prreach_gcs.service.assessment import AssessmentConfig
@@ -36,8 +37,7 @@ from sim.harness import running_sim
 ROOT = Path(__file__).resolve().parents[1]
 MISSION = ROOT / "missions" / "independence-mall-hop.waypoints"
 HOME = "39.9505025,-75.1495915,12"
-INJECT_FAILURE, FAILURE_OK, FAILURE_WRONG = 420, 0, 4
-UNITS = {Cause.ROTOR: 101, Cause.SENSOR: 4}
+UNITS = {Cause.ROTOR: FailureUnit.SYSTEM_MOTOR, Cause.SENSOR: FailureUnit.SENSOR_GPS}
 SERVICE_SYSID = 245
 
 
@@ -45,8 +45,8 @@ def set_hazard(cause: Cause, on: bool, params: ParamClient, commands: CommandCli
     if cause is Cause.WIND:
         params.set("SIH_WIND_E", 10.0 if on else 0.0, 9)
         return
-    kind = FAILURE_WRONG if on else FAILURE_OK
-    ack = commands.long(INJECT_FAILURE, UNITS[cause], kind, 1)
+    kind = FailureType.WRONG if on else FailureType.OK
+    ack = commands.long(Command.INJECT_FAILURE, UNITS[cause], kind, 1)
     if not ack.accepted:
         raise RuntimeError(f"INJECT_FAILURE {cause} refused ({ack.result})")
 

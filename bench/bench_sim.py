@@ -33,6 +33,8 @@ from prreach_gcs.link import (  # noqa: E402
     MissionItem,
     wait_for,
 )
+from prreach_gcs.link.ids import Command  # noqa: E402
+from sim.constants import AutoMode, MainMode  # noqa: E402
 from sim.flight import FlightMode, Navigator, NavItem  # noqa: E402
 from sim.harness import SimPool  # noqa: E402
 from sim.params import ParamStore, default_params  # noqa: E402
@@ -40,7 +42,6 @@ from sim.vehicle import Vehicle  # noqa: E402
 
 PLAN = ROOT / "missions" / "center_city_east_delivery.plan"
 MEASURE_S = 10.0
-ARM, DO_SET_MODE = 400, 176
 
 
 def plan_items(path: Path) -> list[MissionItem]:
@@ -85,8 +86,8 @@ def fly(sim) -> MavlinkEndpoint:
     sysid = 1 + sim.instance
     MissionClient(link, sysid).upload(plan_items(PLAN))
     commands = CommandClient(link, sysid)
-    assert commands.long(ARM, 1.0).accepted
-    assert commands.long(DO_SET_MODE, 1.0, 4.0, 4.0).accepted
+    assert commands.long(Command.COMPONENT_ARM_DISARM, 1.0).accepted
+    assert commands.long(Command.DO_SET_MODE, 1.0, MainMode.AUTO, AutoMode.MISSION).accepted
     return link
 
 
