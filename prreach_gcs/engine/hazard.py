@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import shapely
@@ -166,7 +167,9 @@ class GridMap(HazardMap):
         weight_start = (f * (t1 - t0)).sum(axis=-1) - weight_end
         return transport_gradient(vertices, weight_start, weight_end)
 
-    def _edge_pieces(self, vertices: np.ndarray):
+    def _edge_pieces(
+        self, vertices: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Edges, piece bounds ``t0 < t1`` in [0, 1] split at grid lines, piece midpoints."""
         edge = np.roll(vertices, -1, axis=-2) - vertices
         # Only the grid lines each edge crosses: a footprint edge spans a few cells, so the
@@ -180,7 +183,9 @@ class GridMap(HazardMap):
         mid = vertices[..., None, :] + (0.5 * (t0 + t1))[..., None] * edge[..., None, :]
         return edge, t0, t1, mid
 
-    def _cell_index(self, points: np.ndarray):
+    def _cell_index(
+        self, points: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         ny, nx = self.values.shape
         xmin, xmax, ymin, ymax = self.extent
         ix = np.floor((points[..., 0] - xmin) / (xmax - xmin) * nx).astype(int)
@@ -192,7 +197,7 @@ class GridMap(HazardMap):
         digest.update(np.ascontiguousarray(self.values, dtype="<f8").tobytes())
         return digest.hexdigest()
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"kind": "grid", "extent": list(self.extent), "values": self.values.tolist()}
 
 
@@ -281,7 +286,10 @@ class SumMap(HazardMap):
         )
 
     def value_at(self, points: np.ndarray) -> np.ndarray:
-        return sum(m.value_at(points) for m in self.maps)
+        total = self.maps[0].value_at(points)
+        for hazard_map in self.maps[1:]:
+            total = total + hazard_map.value_at(points)
+        return total
 
     def _integrate_geometry(self, polygon: shapely.Polygon) -> float:
         return float(sum(m._integrate_geometry(polygon) for m in self.maps))

@@ -31,20 +31,20 @@ from scipy.linalg import eig
 from scipy.optimize import OptimizeResult, minimize
 
 from prreach_gcs.engine.dynamics import N_INPUTS, N_STATES, LinearModel
-from prreach_gcs.engine.errors import EngineError, GeometryError, InfeasibleError, check_matrix
+from prreach_gcs.engine.errors import ArgumentError, GeometryError, InfeasibleError, check_matrix
 from prreach_gcs.engine.evaluation import ROUNDING, GainEvaluation, evaluate_gain, in_domain
 from prreach_gcs.engine.polygon import DifferentiableIntegrand
 from prreach_gcs.engine.reach import Conops, footprints, reach_operators, reach_tangents
 from prreach_gcs.engine.risk import step_risk_with_gradient
 
-__all__ = ["DEFAULT_DECAY_RATE_S", "Form", "GainSolution", "solve_prr"]
+__all__ = ["DEFAULT_DECAY_RATE_PER_S", "Form", "GainSolution", "solve_prr"]
 
 Form = Literal["k", "paper"]
 
 # Required closed-loop decay: every mode of D must shrink at least this fast (1/s), i.e.
 # spectral_radius(D) <= exp(-rate * dt).  Schur stability with a margin, so a solution on the
 # boundary is not "stable" by rounding.
-DEFAULT_DECAY_RATE_S = 0.1
+DEFAULT_DECAY_RATE_PER_S = 0.1
 # Steps the gains can move are solved against r_k - margin, so the re-check with the flown
 # gains passes despite SLSQP's own tolerance; steps they cannot move get no margin (it would
 # make them infeasible).  Relative to the thresholds' scale.
@@ -238,7 +238,7 @@ def _parametrisation(
     elif form == "paper":
         directions = np.eye(n * n).reshape(n * n, n, n)
     else:
-        raise EngineError(f"unknown optimisation form {form!r}; choose 'k' or 'paper'")
+        raise ArgumentError(f"unknown optimisation form {form!r}; choose 'k' or 'paper'")
     return D0, directions
 
 
@@ -250,7 +250,7 @@ def solve_prr(
     K_ref: np.ndarray,
     *,
     form: Form = "k",
-    decay_rate_s: float = DEFAULT_DECAY_RATE_S,
+    decay_rate_per_s: float = DEFAULT_DECAY_RATE_PER_S,
     K_start: np.ndarray | None = None,
     cap_at_baseline: bool = True,
     gradients: Literal["exact", "finite-difference"] = "exact",
@@ -306,10 +306,10 @@ def solve_prr(
     K_ref = check_matrix("K_ref", K_ref, (N_INPUTS, N_STATES))
     thresholds = check_matrix("thresholds", thresholds, (conops.horizon,))
     if not 0 <= reaction_steps < conops.horizon:
-        raise EngineError(
+        raise ArgumentError(
             f"reaction_steps must be in [0, {conops.horizon - 1}], got {reaction_steps}"
         )
-    rho_max = float(np.exp(-decay_rate_s * model.dt)) if model.dt else 1.0
+    rho_max = float(np.exp(-decay_rate_per_s * model.dt)) if model.dt else 1.0
     D0, directions = _parametrisation(form, model, K_ref)
     objective = _Objective(model, conops, integrand, D0, directions)
     baseline = evaluate_gain(model, conops, K_ref, integrand)

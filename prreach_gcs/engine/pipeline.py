@@ -40,7 +40,7 @@ import numpy as np
 
 from prreach_gcs.engine.blas import single_threaded_blas
 from prreach_gcs.engine.dynamics import Cause, LinearModel
-from prreach_gcs.engine.errors import EngineError, InfeasibleError
+from prreach_gcs.engine.errors import ArgumentError, InfeasibleError
 from prreach_gcs.engine.evaluation import (
     THRESHOLD_FLOOR,
     Claim,
@@ -55,7 +55,7 @@ from prreach_gcs.engine.evaluation import (
     with_exact_risk,
 )
 from prreach_gcs.engine.hazard import Bounds, HazardMap
-from prreach_gcs.engine.optimize import DEFAULT_DECAY_RATE_S, Form, GainSolution, solve_prr
+from prreach_gcs.engine.optimize import DEFAULT_DECAY_RATE_PER_S, Form, GainSolution, solve_prr
 from prreach_gcs.engine.polygon import PolygonIntegrand
 from prreach_gcs.engine.reach import Conops, Footprints, footprints, reach_operators, reach_sets
 from prreach_gcs.engine.risk import step_risk
@@ -214,7 +214,7 @@ class PrrCase:
     conops: Conops
     K_lqr: np.ndarray  # the cause's LQR
     K_nominal: np.ndarray  # the nominal LQR (what defines the thresholds)
-    decay_rate_s: float = DEFAULT_DECAY_RATE_S  # required closed-loop decay (1/s)
+    decay_rate_per_s: float = DEFAULT_DECAY_RATE_PER_S  # required closed-loop decay (1/s)
     K_reference: np.ndarray | None = None  # what the solve stays close to (default: K_lqr)
 
     @property
@@ -232,7 +232,7 @@ class PrrCase:
     def nominal_set_at(self, step: int) -> Zonotope:
         """Reach set (error coordinates) at risk ``step`` of a nominal flight with the LQR."""
         if not 0 <= step < self.conops.horizon:
-            raise EngineError(
+            raise ArgumentError(
                 f"online start step must be in [0, {self.conops.horizon - 1}], got {step}"
             )
         if not step:
@@ -453,7 +453,7 @@ class _Search:
         remaining = None if self.deadline is None else self.deadline - time.perf_counter()
         solution = solve_prr(
             case.model, case.conops, integrand, bounds, case.K_ref,
-            decay_rate_s=case.decay_rate_s, K_start=K, cap_at_baseline=False,
+            decay_rate_per_s=case.decay_rate_per_s, K_start=K, cap_at_baseline=False,
             time_budget_s=remaining, **self.options,
         )  # fmt: skip
         flown = with_exact_risk(solution.result, self.hazard_map)

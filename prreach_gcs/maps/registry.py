@@ -32,18 +32,15 @@ __all__ = [
     "DATA_ENV",
     "DEFAULT_MAP_FILE",
     "MAP_NAMES",
-    "OUTCOMES",
     "PAPER_DESCRIPTION",
     "PAPER_EXTENT",
     "PAPER_MAP_FILE",
     "NamedMap",
     "data_root",
     "load_map",
-    "project_root",
 ]
 
 MAP_NAMES = ("paper", "philadelphia", "default")
-OUTCOMES = ("person", "building")
 DATA_ENV = "PRREACH_DATA_DIR"
 PAPER_EXTENT: Bounds = (1.0, 5.0, 1.0, 6.0)
 PAPER_DESCRIPTION = "PRReach authors' 6 x 5 population and building grids, used as given"
@@ -63,10 +60,6 @@ class NamedMap:
     units: str
     description: str
     meta: Mapping[str, object] = field(default_factory=dict)
-
-
-def project_root() -> Path:
-    return Path(__file__).resolve().parents[2]
 
 
 def data_root(data_dir: str | Path | None = None) -> Path | None:

@@ -148,7 +148,7 @@ def test_solve_on_the_philadelphia_conops_uses_its_city_settings(data_dir):
     result = json.loads(done.stdout)
     problem = result["problem"]
     assert problem["conops"] == "philadelphia" and problem["map"]["name"] == "philadelphia"
-    assert problem["risk_period_steps"] == 240 and problem["decay_rate_s"] == 0.02
+    assert problem["risk_period_steps"] == 240 and problem["decay_rate_per_s"] == 0.02
     assert result["verified"] and result["within_fit_domain"]
     assert result["prr"]["risk"] <= result["lqr"]["risk"]
 
