@@ -131,11 +131,11 @@ def risk_evaluations(cases, surrogates, seconds: float = 2.0) -> dict:
     return out
 
 
-def scaling(rng: np.random.Generator, repeats: int) -> dict:
+def scaling(rng: np.random.Generator, repeats: int, horizons: tuple[int, ...]) -> dict:
     """Offline solve time against horizon (wind: generators grow with it) and against X0's
     generator count."""
     horizons = {}
-    for horizon in (25, 100, 400):
+    for horizon in horizons:
         cases, surrogates, maps = setup(horizon)
         case, surrogate = cases[Cause.WIND], surrogates["person"]
         times = [
@@ -183,7 +183,7 @@ def main() -> None:
         "online": online_solves(cases, surrogates, maps, args.solves, rng, args.budget),
         "baseline": paper_style_baseline(cases, surrogates, maps, 1 if args.quick else 3),
         "risk_evaluations": risk_evaluations(cases, surrogates, 0.5 if args.quick else 2.0),
-        "scaling": scaling(rng, repeats),
+        "scaling": scaling(rng, repeats, (25, 100) if args.quick else (25, 100, 400)),
     }
     print_table(results)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)

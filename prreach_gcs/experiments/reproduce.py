@@ -12,8 +12,9 @@ distance.  PRR-online is held to "no riskier than the fallback": its thresholds 
 offline gains, which is what the service would fly if the online solve failed or were late
 (and what we count as flown when a solve is not verified).
 
-Risks are the surrogate's (what the optimiser constrains, and all the paper has); every figure
-also carries the exact risk from clipping the piecewise-constant map.
+Every solve goes through the engine's pipeline (:meth:`PrrCase.solve`): verified means on the
+exact map, against thresholds computed on it; the surrogate's risks (all the paper has) are
+reported beside the exact ones.
 """
 
 from __future__ import annotations
