@@ -71,11 +71,12 @@ def assert_prr_never_riskier_than_its_fallback(results: dict) -> None:
     for cause in CAUSES:
         for outcome in OUTCOMES:
             offline = results["offline"][cause][outcome]
-            assert offline["prr_risk"] <= offline["lqr_risk"] * (1 + 1e-9)
+            # The guarantee is on the exact map (issue 11), so is the comparison.
+            assert offline["prr_risk_exact"] <= offline["lqr_risk_exact"] * (1 + 1e-9)
             online = results["online"][cause][outcome]
-            assert online["mean_online_risk_to_go"] <= online["mean_offline_risk_to_go"] * (
-                1 + 1e-9
-            )
+            assert online["mean_online_risk_to_go_exact"] <= online[
+                "mean_offline_risk_to_go_exact"
+            ] * (1 + 1e-9)
             assert online["mean_offline_risk_to_go"] <= online["mean_lqr_risk_to_go"] * (1 + 1e-9)
 
 
