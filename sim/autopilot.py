@@ -1,8 +1,10 @@
-"""The vehicle's MAVLink side: PX4-style commands, parameters, gains, failures and telemetry.
+"""The vehicle's MAVLink side: PX4-style dispatch of messages and commands, and telemetry.
 
-:class:`Autopilot` owns the simulated vehicle (:mod:`sim.vehicle`), its navigator
-(:mod:`sim.flight`), the mission server and the links.  It is driven by :mod:`sim.runner`:
-``step()`` once per 10 ms of simulated time and ``handle()`` for every received message.
+:class:`Autopilot` assembles the simulated vehicle (:mod:`sim.vehicle`), its navigator
+(:mod:`sim.flight`), the commander (:mod:`sim.commander`), failsafes, battery, the parameter
+and mission servers and the links.  It is driven by :mod:`sim.runner`: ``step()`` once per
+10 ms of simulated time and ``handle()`` for every received message, dispatched through one
+explicit table of message names.
 """
 
 from __future__ import annotations
@@ -10,94 +12,50 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from prreach_gcs.engine.dynamics import Cause
 from prreach_gcs.geodesy import LocalFrame
-from prreach_gcs.link import (
-    GAIN_ID_PARAM,
-    MavlinkEndpoint,
-    Message,
-    MissionItem,
-    decode_param_value,
-    encode_param_value,
-    gain_param_name,
-)
-from sim.arm_auth import ArmAuthorizer, AuthDecision
+from prreach_gcs.link import MavlinkEndpoint, Message, MissionItem
+from sim.battery import Battery
+from sim.commander import Command, Commander, custom_mode_of
 from sim.constants import (
     ALL_SENSORS,
-    ARM_FORCE_MAGIC,
-    FAILURE_TYPE_OK,
-    FAILURE_UNIT_GPS,
-    FAILURE_UNIT_MOTOR,
     MAV_MODE_FLAG_AUTO_ENABLED,
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
     MAV_MODE_FLAG_GUIDED_ENABLED,
+    MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
     MAV_MODE_FLAG_SAFETY_ARMED,
     MAV_MODE_FLAG_STABILIZE_ENABLED,
     MAV_SEVERITY_CRITICAL,
-    MAV_SEVERITY_INFO,
+    MAV_SEVERITY_WARNING,
     MAV_STATE_ACTIVE,
     MAV_STATE_STANDBY,
-    AutoMode,
+    BatteryCharge,
     Cmd,
-    Frame,
-    MainMode,
+    MissionResult,
     Result,
     Sensor,
 )
+from sim.failsafe import Failsafes
+from sim.feasibility import POSITION_FRAMES, RELATIVE_FRAMES, check_mission
 from sim.flight import FlightMode, Navigator, NavItem
+from sim.geofence import FenceError, parse_fence, parse_rally
 from sim.mission_server import MissionServer
-from sim.params import GAIN_NAMES, ParamStore, default_params
-from sim.telemetry import API_RATES_HZ, BUILDERS, GCS_RATES_HZ, STREAMABLE, Streams
+from sim.offboard import ExternalControl
+from sim.param_server import ParamServer
+from sim.params import ParamStore, default_params
+from sim.ports import Handler, Port
+from sim.telemetry import API_RATES_HZ, BUILDERS, GCS_RATES_HZ, STREAMABLE, Streams, VehicleView
 from sim.vehicle import DT_S, Vehicle
 
 __all__ = ["Autopilot", "Port"]
 
 log = logging.getLogger("sim")
 
-_MODE_BITS = {
-    FlightMode.HOLD: AutoMode.LOITER,
-    FlightMode.TAKEOFF: AutoMode.TAKEOFF,
-    FlightMode.MISSION: AutoMode.MISSION,
-    FlightMode.RTL: AutoMode.RTL,
-    FlightMode.LAND: AutoMode.LAND,
-}
-_SUB_TO_MODE = {sub: mode for mode, sub in _MODE_BITS.items()}
 _GATED = ("COMMAND_LONG", "COMMAND_INT", "SET_MODE")  # refused unsigned on a signed link
-_RELATIVE_FRAMES = {
-    Frame.GLOBAL_RELATIVE_ALT,
-    Frame.GLOBAL_RELATIVE_ALT_INT,
-    Frame.GLOBAL_TERRAIN_ALT,
-    Frame.GLOBAL_TERRAIN_ALT_INT,
-}
-
-
-@dataclass
-class Port:
-    """One MAVLink link of the vehicle and its stream table."""
-
-    name: str
-    endpoint: MavlinkEndpoint
-    streams: Streams
-    require_signed: bool = False
-    rejected_unsigned: int = 0
-
-    def send(self, name: str, **fields: Any) -> None:
-        self.endpoint.send(name, **fields)
-
-
-@dataclass(frozen=True)
-class _Command:
-    """COMMAND_LONG or COMMAND_INT, normalised (``params[4:6]`` in degrees for COMMAND_INT)."""
-
-    command: int
-    params: tuple[float, ...]
-    sender: tuple[int, int]
-    port: Port
+_MANUAL_MODES = (FlightMode.POSCTL, FlightMode.ORBIT)
+_FAILSAFE_EVERY = 10  # model steps between failsafe checks (10 Hz)
 
 
 def _finite_int(value: float) -> int | None:
@@ -134,17 +92,56 @@ class Autopilot:
         self.compid = 1
         self.frame = home
         self.t_s = 0.0
+        self._steps = 0
         self.params = ParamStore(default_params(self.sysid, gust_steps))
         self.vehicle = Vehicle(rng, gust_steps)
         self.nav = Navigator(self.vehicle, self.params, self._on_reached, self.statustext)
-        self.missions = MissionServer(self._on_mission, clock=wall_clock)
+        self.external = ExternalControl(home)
+        self.battery = Battery(self.params)
         self.ports: list[Port] = []
-        self.failures: dict[int, int] = {}
-        self._staged: dict[str, float] = {}
-        self._auth = ArmAuthorizer()
-        self._pending_arm: list[_Command] = []
+        self.commander = Commander(
+            nav=self.nav,
+            vehicle=self.vehicle,
+            params=self.params,
+            home=home,
+            external=self.external,
+            statustext=self.statustext,
+            clock=lambda: self.t_s,
+            send_auth_request=self._send_auth_request,
+            ack=self._ack,
+        )
+        self.failsafes = Failsafes(
+            nav=self.nav,
+            params=self.params,
+            battery=self.battery,
+            external=self.external,
+            statustext=self.statustext,
+            fence_violation=lambda: self.commander.fence.violation(self.vehicle.x[:3], self.params),
+            follow_sticks=self.commander.follow_sticks,
+        )
+        self.param_server = ParamServer(
+            self.params, self.vehicle, self.statustext, self._apply_param
+        )
+        self.missions = MissionServer(self._install, clock=wall_clock)
         self._global_at: tuple[float, tuple[int, int, float]] | None = None
-        self._write_active_gains()
+        self._handlers: dict[str, Handler] = {
+            **self.param_server.handlers(),
+            "COMMAND_LONG": self._on_command_long,
+            "COMMAND_INT": self._on_command_int,
+            "COMMAND_ACK": self._on_command_ack,
+            "SET_MODE": self._on_set_mode,
+            "MISSION_SET_CURRENT": self._on_mission_set_current,
+            "SET_POSITION_TARGET_LOCAL_NED": self._on_setpoint,
+            "SET_POSITION_TARGET_GLOBAL_INT": self._on_setpoint,
+            "MANUAL_CONTROL": self._on_manual_control,
+        }
+        self._commands: dict[int, Callable[[Command], Result | None]] = {
+            **self.commander.handlers(),
+            Cmd.SET_MESSAGE_INTERVAL: self._set_message_interval,
+            Cmd.REQUEST_MESSAGE: self._request_message,
+            Cmd.REQUEST_AUTOPILOT_CAPABILITIES: self._send_once("AUTOPILOT_VERSION"),
+            Cmd.GET_HOME_POSITION: self._send_once("HOME_POSITION"),
+        }
 
     def add_port(self, name: str, endpoint: MavlinkEndpoint, *, api: bool) -> Port:
         port = Port(
@@ -153,13 +150,7 @@ class Autopilot:
         self.ports.append(port)
         return port
 
-    # -- state read by telemetry --------------------------------------------------------
-    def time_boot_ms(self) -> int:
-        return int(self.t_s * 1000) & 0xFFFFFFFF
-
-    def time_usec(self) -> int:
-        return int(self.t_s * 1e6)
-
+    # -- what telemetry reads ------------------------------------------------------------
     def global_position(self) -> tuple[int, int, float]:
         """Latitude and longitude (1e-7 degrees) and altitude AMSL (m), once per step."""
         if self._global_at is None or self._global_at[0] != self.t_s:
@@ -169,46 +160,69 @@ class Autopilot:
         return self._global_at[1]
 
     def mode_bits(self) -> tuple[int, int]:
-        base = (
-            MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-            | MAV_MODE_FLAG_AUTO_ENABLED
-            | MAV_MODE_FLAG_GUIDED_ENABLED
-            | MAV_MODE_FLAG_STABILIZE_ENABLED
-        )
+        base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | MAV_MODE_FLAG_GUIDED_ENABLED
+        base |= MAV_MODE_FLAG_STABILIZE_ENABLED
+        if self.nav.mode in _MANUAL_MODES:
+            base |= MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+        else:
+            base |= MAV_MODE_FLAG_AUTO_ENABLED
         if self.nav.armed:
             base |= MAV_MODE_FLAG_SAFETY_ARMED
-        custom = (int(_MODE_BITS[self.nav.mode]) << 24) | (int(MainMode.AUTO) << 16)
-        return base, custom
-
-    def system_status(self) -> int:
-        return MAV_STATE_ACTIVE if self.nav.armed else MAV_STATE_STANDBY
-
-    def gps_faulty(self) -> bool:
-        return self.failures.get(FAILURE_UNIT_GPS, FAILURE_TYPE_OK) != FAILURE_TYPE_OK
-
-    def motor_faulty(self) -> bool:
-        return self.failures.get(FAILURE_UNIT_MOTOR, FAILURE_TYPE_OK) != FAILURE_TYPE_OK
+        return base, custom_mode_of(self.nav.mode)
 
     def sensor_health(self) -> int:
         health = ALL_SENSORS
-        if self.motor_faulty():
+        if self.commander.motor_faulty():
             health &= ~Sensor.MOTOR_OUTPUTS
-        if self.gps_faulty():
+        if self.commander.gps_faulty():
             health &= ~(Sensor.GPS | Sensor.PREARM_CHECK)
+        if self.failsafes.breach is not None:
+            health &= ~Sensor.GEOFENCE
+        if self.battery.reading().charge >= BatteryCharge.CRITICAL:
+            health &= ~Sensor.BATTERY
         return health
 
-    def in_mission_mode(self) -> bool:
-        return self.nav.mode is FlightMode.MISSION
+    def view(self) -> VehicleView:
+        base, custom = self.mode_bits()
+        mission = self.nav.mission
+        wind = self.vehicle.wind_model
+        return VehicleView(
+            t_s=self.t_s,
+            sysid=self.sysid,
+            home=self.frame,
+            x=self.vehicle.x.copy(),
+            global_position=self.global_position(),
+            base_mode=base,
+            custom_mode=custom,
+            system_status=MAV_STATE_ACTIVE if self.nav.armed else MAV_STATE_STANDBY,
+            sensor_health=self.sensor_health(),
+            gps_faulty=self.commander.gps_faulty(),
+            landed_state=self.nav.landed_state,
+            mission_seq=mission.current,
+            mission_total=len(mission.items),
+            mission_state=mission.state,
+            in_mission_mode=self.nav.mode is FlightMode.MISSION,
+            wind_n_e=self.vehicle.wind_estimate_m_s(),
+            wind_sigma_m_s=wind.sigma / wind.drag_n_per_m_s,
+            battery=self.battery.reading(),
+        )
 
     # -- the loop ------------------------------------------------------------------------
     def step(self) -> None:
         """One model step, then whatever telemetry is due."""
         self.t_s += DT_S
+        self._steps += 1
         self.nav.update(self.t_s)
-        self._resolve_arm(self._auth.tick(self.t_s))
+        flying = self.nav.armed and not self.nav.landed
+        self.battery.drain(DT_S, flying=flying, thrust_ratio=self.vehicle.thrust_ratio)
+        self.commander.tick(self.t_s)
+        if self._steps % _FAILSAFE_EVERY == 0:
+            self.failsafes.check(self.t_s)
+        view: VehicleView | None = None
         for port in self.ports:
             for name in port.streams.due(self.t_s):
-                port.send(name, **BUILDERS[name](self))
+                view = view or self.view()
+                port.send(name, **BUILDERS[name](view))
 
     def tick_links(self) -> None:
         """Link-level timers (wall clock): mission upload re-requests."""
@@ -223,11 +237,11 @@ class Autopilot:
         """Dispatch one received message (anything malformed is logged, never raised)."""
         if not self._for_us(message) or self._refused_unsigned(port, message):
             return
-        handler = getattr(self, f"_on_{message.name.lower()}", None)
+        handler = self._handlers.get(message.name)
         try:
             if handler is not None:
                 handler(port, message)
-            elif message.name.startswith("MISSION_"):
+            elif self.missions.handles(message.name):
                 self.missions.handle(message, port.send)
         except (KeyError, ValueError, TypeError, OverflowError) as error:
             log.warning(
@@ -239,7 +253,7 @@ class Autopilot:
             )
 
     def _for_us(self, message: Message) -> bool:
-        target = message.get("target_system")
+        target = message.get("target_system", message.get("target"))
         return target is None or target in (0, self.sysid)
 
     def _refused_unsigned(self, port: Port, message: Message) -> bool:
@@ -253,87 +267,17 @@ class Autopilot:
             log.warning("rejected unsigned %s on signed %s link", message.name, port.name)
         return gated
 
-    # -- parameters ----------------------------------------------------------------------
-    def _param_value(self, port: Port, name: str) -> None:
-        definition = self.params.definition(name)
-        port.send(
-            "PARAM_VALUE",
-            param_id=name,
-            param_value=encode_param_value(self.params[name], definition.param_type),
-            param_type=int(definition.param_type),
-            param_count=len(self.params),
-            param_index=self.params.index_of(name),
-        )
-
-    def _on_param_request_list(self, port: Port, message: Message) -> None:
-        for name in self.params.names():
-            self._param_value(port, name)
-
-    def _on_param_request_read(self, port: Port, message: Message) -> None:
-        index = int(message["param_index"])
-        name = self.params.name_at(index) if index >= 0 else str(message["param_id"])
-        if name is not None and name in self.params:
-            self._param_value(port, name)
-
-    def _on_param_set(self, port: Port, message: Message) -> None:
-        name = str(message["param_id"])
-        if name not in self.params:
-            return  # PX4 stays silent for unknown parameters
-        kind = self.params.definition(name).param_type
-        value = decode_param_value(float(message["param_value"]), kind)
-        if name == GAIN_ID_PARAM:
-            self._commit_gains(int(value))
-        elif name in GAIN_NAMES:
-            self._staged[name] = float(value)
-            self.params.put(name, value)
-        elif self.params.accepts(name, value):
-            self.params.put(name, value)
-            self._apply_param(name)
-        else:
-            self.statustext(MAV_SEVERITY_CRITICAL, f"{name}: {value!r} out of range")
-        self._param_value(port, name)
-
     def _apply_param(self, name: str) -> None:
         if name in ("SIH_WIND_N", "SIH_WIND_E"):
             self.vehicle.set_wind(self.params["SIH_WIND_N"], self.params["SIH_WIND_E"])
         elif name == "PRR_GUST_STEPS":
             self.vehicle.gust_steps = int(self.params[name])
 
-    # -- gain sets -----------------------------------------------------------------------
-    def _commit_gains(self, gain_id: int) -> None:
-        active_id = int(self.params[GAIN_ID_PARAM])
-        if gain_id == active_id and not self._staged:
-            return  # a repeated commit of the active set (its echo was lost)
-        missing = [n for n in GAIN_NAMES if n not in self._staged]
-        if missing:
-            self._refuse_gains(gain_id, f"{len(missing)} of 48 gains not staged")
-            return
-        K = np.array([self._staged[n] for n in GAIN_NAMES]).reshape(self.vehicle.K.shape)
-        check = self.vehicle.check_gains(K)
-        if not check.ok:
-            self._refuse_gains(gain_id, check.reason)
-            return
-        self.vehicle.K = K
-        self.params.put(GAIN_ID_PARAM, gain_id)
-        self._write_active_gains()
-        self.statustext(MAV_SEVERITY_INFO, f"PRR gain set {gain_id} active, {check.reason}")
-
-    def _refuse_gains(self, gain_id: int, reason: str) -> None:
-        self._write_active_gains()
-        self.statustext(MAV_SEVERITY_CRITICAL, f"PRR gains {gain_id} refused: {reason}")
-
-    def _write_active_gains(self) -> None:
-        """PRR_K params show the active matrix again; the staging area starts empty."""
-        self._staged.clear()
-        for (row, col), value in np.ndenumerate(self.vehicle.K):
-            self.params.put(gain_param_name(row, col), float(value))
-
-    # -- commands ------------------------------------------------------------------------
+    # -- messages ------------------------------------------------------------------------
     def _on_command_long(self, port: Port, message: Message) -> None:
         params = tuple(float(message[f"param{i}"]) for i in range(1, 8))
-        self._command(
-            _Command(int(message["command"]), params, (message.sysid, message.compid), port)
-        )
+        sender = (message.sysid, message.compid)
+        self._command(Command(int(message["command"]), params, sender, port))
 
     def _on_command_int(self, port: Port, message: Message) -> None:
         params = (
@@ -342,22 +286,44 @@ class Autopilot:
             int(message["y"]) / 1e7,
             float(message["z"]),
         )
-        self._command(
-            _Command(int(message["command"]), params, (message.sysid, message.compid), port)
+        sender = (message.sysid, message.compid)
+        frame = int(message["frame"])
+        self._command(Command(int(message["command"]), params, sender, port, frame))
+
+    def _on_command_ack(self, port: Port, message: Message) -> None:
+        if int(message["command"]) != Cmd.ARM_AUTHORIZATION_REQUEST:
+            return
+        if int(message["target_system"]) != self.sysid:
+            return
+        self.commander.on_auth_ack(
+            int(message["result"]), int(message["progress"]), int(message["result_param2"])
         )
 
-    def _command(self, cmd: _Command) -> None:
-        try:
-            name = Cmd(cmd.command).name.lower()
-        except ValueError:
-            self._ack(cmd, Result.UNSUPPORTED)
-            return
-        handler = getattr(self, f"_cmd_{name}", None)
+    def _on_set_mode(self, port: Port, message: Message) -> None:
+        custom = int(message["custom_mode"])
+        self.commander.set_px4_mode((custom >> 16) & 0xFF, (custom >> 24) & 0xFF)
+
+    def _on_mission_set_current(self, port: Port, message: Message) -> None:
+        self.nav.set_current(int(message["seq"]))
+
+    def _on_setpoint(self, port: Port, message: Message) -> None:
+        self.external.on_setpoint(message, self.t_s)
+        if self.nav.mode is FlightMode.OFFBOARD and self.external.setpoint_at_s == self.t_s:
+            self.commander.follow_offboard()
+
+    def _on_manual_control(self, port: Port, message: Message) -> None:
+        self.external.on_manual_control(message, self.t_s)
+        if self.nav.mode is FlightMode.POSCTL:
+            self.commander.follow_sticks()
+
+    # -- commands ------------------------------------------------------------------------
+    def _command(self, cmd: Command) -> None:
+        handler = self._commands.get(cmd.command)
         result = handler(cmd) if handler is not None else Result.UNSUPPORTED
         if result is not None:
             self._ack(cmd, result)
 
-    def _ack(self, cmd: _Command, result: Result) -> None:
+    def _ack(self, cmd: Command, result: Result) -> None:
         cmd.port.send(
             "COMMAND_ACK",
             command=cmd.command,
@@ -368,39 +334,6 @@ class Autopilot:
             target_component=cmd.sender[1],
         )
 
-    def _cmd_component_arm_disarm(self, cmd: _Command) -> Result | None:
-        arm, force = cmd.params[0], _finite_int(cmd.params[1]) == ARM_FORCE_MAGIC
-        if arm == 1.0:
-            return self._arm(cmd)
-        if arm != 0.0:
-            return Result.DENIED
-        if self.nav.armed and not self.nav.landed and not force:
-            self.statustext(MAV_SEVERITY_CRITICAL, "Disarming denied: not landed")
-            return Result.DENIED
-        self.nav.disarm()
-        return Result.ACCEPTED
-
-    def _arm(self, cmd: _Command) -> Result | None:
-        if self.nav.armed:
-            return Result.ACCEPTED
-        if self.gps_faulty():
-            self.statustext(MAV_SEVERITY_CRITICAL, "Arming denied: GPS failure")
-            return Result.DENIED
-        if int(self.params["COM_ARM_AUTH_REQ"]) != 1:
-            self.nav.arm()
-            return Result.ACCEPTED
-        result, send_request = self._auth.check(
-            self.t_s, int(self.params["COM_ARM_AUTH_MET"]), float(self.params["COM_ARM_AUTH_TO"])
-        )
-        if send_request:
-            self._send_auth_request()
-        if result is None:
-            self._pending_arm.append(cmd)
-            return None
-        if result is Result.ACCEPTED:
-            self.nav.arm()
-        return result
-
     def _send_auth_request(self) -> None:
         for port in self.ports:
             port.send(
@@ -410,162 +343,70 @@ class Autopilot:
                 command=int(Cmd.ARM_AUTHORIZATION_REQUEST),
                 confirmation=0,
                 param1=float(self.sysid),
-                param2=0.0,
-                param3=0.0,
-                param4=0.0,
-                param5=0.0,
-                param6=0.0,
-                param7=0.0,
+                **{f"param{i}": 0.0 for i in range(2, 8)},
             )
 
-    def _on_command_ack(self, port: Port, message: Message) -> None:
-        if int(message["command"]) != Cmd.ARM_AUTHORIZATION_REQUEST:
-            return
-        if int(message["target_system"]) != self.sysid:
-            return
-        self._resolve_arm(
-            self._auth.on_ack(
-                self.t_s,
-                int(message["result"]),
-                int(message["progress"]),
-                int(message["result_param2"]),
-            )
-        )
-
-    def _resolve_arm(self, decision: AuthDecision) -> None:
-        if decision.text:
-            severity = (
-                MAV_SEVERITY_INFO if decision.result is Result.ACCEPTED else MAV_SEVERITY_CRITICAL
-            )
-            self.statustext(severity, decision.text)
-        if decision.result is None:
-            return
-        pending, self._pending_arm = self._pending_arm, []
-        if decision.result is Result.ACCEPTED and pending:
-            self.nav.arm()
-        for cmd in pending:
-            self._ack(cmd, decision.result)
-
-    def _cmd_nav_takeoff(self, cmd: _Command) -> Result:
-        altitude_amsl = cmd.params[6]
-        relative = (
-            altitude_amsl - self.frame.alt_m
-            if math.isfinite(altitude_amsl)
-            else float(self.params["MIS_TAKEOFF_ALT"])
-        )
-        if relative <= 0:
-            return Result.DENIED
-        self.nav.takeoff_alt_m = relative
-        self.nav.set_mode(FlightMode.TAKEOFF)
-        return Result.ACCEPTED
-
-    def _cmd_nav_land(self, cmd: _Command) -> Result:
-        self.nav.set_mode(FlightMode.LAND)
-        return Result.ACCEPTED
-
-    def _cmd_nav_return_to_launch(self, cmd: _Command) -> Result:
-        self.nav.set_mode(FlightMode.RTL)
-        return Result.ACCEPTED
-
-    def _cmd_do_set_mode(self, cmd: _Command) -> Result:
-        base, main, sub = (_finite_int(p) for p in cmd.params[:3])
-        if base is None or not base & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            return Result.DENIED
-        return self._set_px4_mode(main, sub)
-
-    def _on_set_mode(self, port: Port, message: Message) -> None:
-        custom = int(message["custom_mode"])
-        self._set_px4_mode((custom >> 16) & 0xFF, (custom >> 24) & 0xFF)
-
-    def _set_px4_mode(self, main: int | None, sub: int | None) -> Result:
-        if main != MainMode.AUTO or sub not in _SUB_TO_MODE:
-            self.statustext(MAV_SEVERITY_CRITICAL, "Switching to this mode is not available")
-            return Result.TEMPORARILY_REJECTED  # no RC or offboard source in the simulator
-        mode = _SUB_TO_MODE[AutoMode(sub)]
-        if mode is FlightMode.MISSION and not self.nav.mission.items:
-            self.statustext(MAV_SEVERITY_CRITICAL, "Mission rejected: no valid mission")
-            return Result.TEMPORARILY_REJECTED
-        if mode is FlightMode.TAKEOFF:
-            self.nav.takeoff_alt_m = None
-        self.nav.set_mode(mode)
-        return Result.ACCEPTED
-
-    def _cmd_mission_start(self, cmd: _Command) -> Result:
-        first = _finite_int(cmd.params[0]) or 0
-        if not self.nav.mission.items:
-            return Result.DENIED
-        self.nav.set_current(first)
-        self.nav.set_mode(FlightMode.MISSION)
-        return Result.ACCEPTED
-
-    def _cmd_do_set_mission_current(self, cmd: _Command) -> Result:
-        seq = _finite_int(cmd.params[0])
-        return Result.ACCEPTED if seq is not None and self.nav.set_current(seq) else Result.DENIED
-
-    def _on_mission_set_current(self, port: Port, message: Message) -> None:
-        self.nav.set_current(int(message["seq"]))
-
-    def _cmd_inject_failure(self, cmd: _Command) -> Result:
-        if int(self.params["SYS_FAILURE_EN"]) != 1:
-            self.statustext(MAV_SEVERITY_CRITICAL, "Failure injection disabled")
-            return Result.DENIED
-        unit, kind, instance = (_finite_int(p) for p in cmd.params[:3])
-        if unit not in (FAILURE_UNIT_MOTOR, FAILURE_UNIT_GPS) or kind is None or not 0 <= kind <= 7:
-            return Result.UNSUPPORTED
-        self.failures[unit] = kind
-        active = kind != FAILURE_TYPE_OK
-        cause = Cause.ROTOR if unit == FAILURE_UNIT_MOTOR else Cause.SENSOR
-        self.vehicle.set_fault(cause, active)
-        what = f"motor {instance or 'all'}" if unit == FAILURE_UNIT_MOTOR else "GPS"
-        state = "degraded" if active else "recovered"
-        self.statustext(
-            MAV_SEVERITY_CRITICAL if active else MAV_SEVERITY_INFO, f"Failure: {what} {state}"
-        )
-        return Result.ACCEPTED
-
-    def _cmd_set_message_interval(self, cmd: _Command) -> Result:
+    def _set_message_interval(self, cmd: Command) -> Result:
         msg_id, interval = _finite_int(cmd.params[0]), _finite_int(cmd.params[1])
         if msg_id not in STREAMABLE or interval is None:
             return Result.UNSUPPORTED if msg_id is not None else Result.DENIED
         cmd.port.streams.set_interval(STREAMABLE[msg_id], interval)
         return Result.ACCEPTED
 
-    def _cmd_request_message(self, cmd: _Command) -> Result | None:
+    def _request_message(self, cmd: Command) -> Result | None:
         msg_id = _finite_int(cmd.params[0])
         if msg_id not in STREAMABLE:
             return Result.UNSUPPORTED
         self._ack(cmd, Result.ACCEPTED)
         name = STREAMABLE[msg_id]
-        cmd.port.send(name, **BUILDERS[name](self))
+        cmd.port.send(name, **BUILDERS[name](self.view()))
         return None  # acknowledged before the message, as PX4 does
 
-    def _cmd_request_autopilot_capabilities(self, cmd: _Command) -> Result:
-        cmd.port.send("AUTOPILOT_VERSION", **BUILDERS["AUTOPILOT_VERSION"](self))
-        return Result.ACCEPTED
+    def _send_once(self, name: str) -> Callable[[Command], Result]:
+        def send(cmd: Command) -> Result:
+            cmd.port.send(name, **BUILDERS[name](self.view()))
+            return Result.ACCEPTED
 
-    def _cmd_get_home_position(self, cmd: _Command) -> Result:
-        cmd.port.send("HOME_POSITION", **BUILDERS["HOME_POSITION"](self))
-        return Result.ACCEPTED
+        return send
 
-    # -- missions ------------------------------------------------------------------------
-    def _on_mission(self, items: list[MissionItem]) -> None:
+    # -- mission, fence and rally lists ----------------------------------------------------
+    def _install(self, mission_type: int, items: list[MissionItem]) -> MissionResult:
+        """Check and install an uploaded list; the result is the upload's MISSION_ACK."""
+        try:
+            if mission_type == 1:
+                self.commander.fence = parse_fence(items, self.frame)
+            elif mission_type == 2:
+                self.nav.safe_points = parse_rally(items, self.frame)
+            else:
+                return self._install_mission(items)
+        except FenceError as error:
+            kind = "Geofence" if mission_type == 1 else "Rally points"
+            self.statustext(MAV_SEVERITY_CRITICAL, f"{kind} rejected: {error}")
+            return error.result
+        log.info("%s of %d items installed", ("fence", "rally")[mission_type - 1], len(items))
+        return MissionResult.ACCEPTED
+
+    def _install_mission(self, items: list[MissionItem]) -> MissionResult:
+        if items:
+            verdict = check_mission(
+                items, self.frame, self.params, self.commander.fence, landed=self.nav.landed
+            )
+            for warning in verdict.warnings:
+                self.statustext(MAV_SEVERITY_WARNING, warning)
+            if not verdict.accepted:
+                self.statustext(MAV_SEVERITY_CRITICAL, verdict.text)
+                return verdict.result
         log.info("mission of %d items installed", len(items))
         self.nav.set_mission([self._nav_item(item) for item in items])
+        return MissionResult.ACCEPTED
 
     def _nav_item(self, item: MissionItem) -> NavItem:
         def finite(value: float) -> float:
             return value if math.isfinite(value) else 0.0
 
         target = None
-        if item.frame in (
-            Frame.GLOBAL_INT,
-            Frame.GLOBAL_RELATIVE_ALT_INT,
-            Frame.GLOBAL,
-            Frame.GLOBAL_RELATIVE_ALT,
-            Frame.GLOBAL_TERRAIN_ALT,
-            Frame.GLOBAL_TERRAIN_ALT_INT,
-        ) and math.isfinite(item.z):
-            altitude = item.z + self.frame.alt_m if item.frame in _RELATIVE_FRAMES else item.z
+        if item.frame in POSITION_FRAMES and math.isfinite(item.z):
+            altitude = item.z + self.frame.alt_m if item.frame in RELATIVE_FRAMES else item.z
             if item.x == 0 and item.y == 0:  # "here": PX4 uses the current position
                 north, east = self.vehicle.x[0], self.vehicle.x[1]
                 down = self.frame.alt_m - altitude
@@ -587,6 +428,7 @@ class Autopilot:
 
     def _on_reached(self, seq: int) -> None:
         log.info("mission item %d reached", seq)
+        view = self.view()
         for port in self.ports:
             port.send("MISSION_ITEM_REACHED", seq=seq)
-            port.send("MISSION_CURRENT", **BUILDERS["MISSION_CURRENT"](self))
+            port.send("MISSION_CURRENT", **BUILDERS["MISSION_CURRENT"](view))

@@ -4,7 +4,9 @@ References are chains of constant-velocity legs with level attitude (an equilibr
 trajectory of the nominal model): each :class:`Leg` moves the reference point from where the
 previous leg ended to its end point at a fixed speed, then holds it.  The vehicle tracks the
 reference with its active gain set; a mission item counts as reached once its legs are done
-and the vehicle is within the acceptance radius, as PX4's navigator decides.
+and the vehicle is within the acceptance radius, as PX4's navigator decides.  Orbit, offboard
+and position mode instead follow a :class:`ReferenceSource` (:mod:`sim.guidance`) that moves
+the reference point every step.
 """
 
 from __future__ import annotations
@@ -13,19 +15,22 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import Protocol
 
 import numpy as np
 
 from prreach_gcs.engine.dynamics import N_STATES
 from sim.constants import Cmd, LandedState, MissionState
 from sim.params import ParamStore
-from sim.vehicle import Vehicle
+from sim.vehicle import DT_S, Vehicle
 
-__all__ = ["FlightMode", "Leg", "NavItem", "Navigator"]
+__all__ = ["FlightMode", "Leg", "NavItem", "Navigator", "ReferenceSource"]
 
 _Z, _U, _V, _W = 2, 6, 7, 8
 _GROUND_Z_M = 0.0  # NED down at home altitude (flat ground)
 _BELOW_GROUND_M = 0.5  # landing legs aim below the ground so contact is certain
+_LIFT_OFF_M = 0.2  # a source's reference this far above ground takes the vehicle off
+_CONTACT_M = 0.05  # a source-driven descent touches down this close to the ground
 
 
 class FlightMode(Enum):
@@ -34,6 +39,17 @@ class FlightMode(Enum):
     MISSION = "mission"
     RTL = "rtl"
     LAND = "land"
+    ORBIT = "orbit"
+    OFFBOARD = "offboard"
+    POSCTL = "posctl"
+
+
+class ReferenceSource(Protocol):
+    """A reference that moves by itself (orbit, offboard setpoints, sticks)."""
+
+    def advance(self, ref_pos: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """The reference position and velocity one step after ``ref_pos``."""
+        ...
 
 
 @dataclass
@@ -115,6 +131,8 @@ class Navigator:
         self.ref_pos = np.zeros(3)
         self.ref_vel = np.zeros(3)
         self._legs: list[Leg] = []
+        self._source: ReferenceSource | None = None
+        self.safe_points: list[np.ndarray] = []  # rally points (NED), RTL's other destinations
         self._cruise_override: float | None = None
         self._landed_at_s: float | None = None
         self.takeoff_alt_m: float | None = None  # from MAV_CMD_NAV_TAKEOFF, else MIS_TAKEOFF_ALT
@@ -134,7 +152,22 @@ class Navigator:
 
     def set_mode(self, mode: FlightMode) -> None:
         self.mode = mode
+        self._source = None
         self._start_mode()
+
+    def follow(self, mode: FlightMode, source: ReferenceSource) -> None:
+        """Fly ``mode`` with the reference moved by ``source`` every step."""
+        self.mode = mode
+        self._source = source
+        self._legs = []
+
+    def reposition(self, target: np.ndarray, speed_m_s: float | None = None) -> None:
+        """Hold mode at ``target`` (NED), flown there in a straight leg; nothing on the ground."""
+        self.mode = FlightMode.HOLD
+        self._source = None
+        if self.armed and not self.landed:
+            self.ref_pos = self.vehicle.x[:3].copy()
+            self._legs = [Leg(np.asarray(target, dtype=float), speed_m_s or self._cruise())]
 
     def set_mission(self, items: list[NavItem]) -> None:
         self.mission = _MissionProgress(
@@ -167,7 +200,7 @@ class Navigator:
         """Advance to time ``t_s`` by one model step: reference, dynamics, mode progress."""
         self.t_s = t_s
         self.vehicle.tick_wind()
-        if self.landed:
+        if self.landed and not self._lift_off_by_source():
             self.vehicle.rest_on_ground()
             self.ref_pos = self.vehicle.x[:3].copy()
             self._auto_disarm(t_s)
@@ -177,7 +210,8 @@ class Navigator:
         x_ref[:3] = self.ref_pos
         x_ref[_U : _W + 1] = self.ref_vel
         self.vehicle.step(x_ref)
-        if self.vehicle.x[_Z] >= _GROUND_Z_M and self._descending():
+        contact_z = _GROUND_Z_M - (_CONTACT_M if self._source is not None else 0.0)
+        if self.vehicle.x[_Z] >= contact_z and self._descending():
             self._touch_down()
             return
         if self.vehicle.x[_Z] > _GROUND_Z_M:  # the ground carries the vehicle
@@ -186,9 +220,27 @@ class Navigator:
         self._progress(t_s)
 
     def _descending(self) -> bool:
+        if self._source is not None:
+            return bool(self.ref_pos[2] >= _GROUND_Z_M - _CONTACT_M and self.ref_vel[2] >= 0)
         return bool(self._legs and self._legs[0].landing) or not self.armed
 
+    def _lift_off_by_source(self) -> bool:
+        """On the ground with a source: take off once its reference rises above the ground."""
+        if self._source is None or not self.armed:
+            return False
+        pos, _ = self._source.advance(self.vehicle.x[:3].copy(), DT_S)
+        if pos[2] < _GROUND_Z_M - _LIFT_OFF_M:
+            self.landed = False
+            self._landed_at_s = None
+            return True
+        return False
+
     def _advance_reference(self, t_s: float) -> None:
+        if self._source is not None:
+            pos, vel = self._source.advance(self.ref_pos, DT_S)
+            pos[2] = min(pos[2], _BELOW_GROUND_M)  # the ground stops a descending reference
+            self.ref_pos, self.ref_vel = pos, vel
+            return
         while self._legs:
             leg = self._legs[0]
             if leg.start is None:
@@ -235,6 +287,8 @@ class Navigator:
         if not self.armed:
             self._legs = []
             return
+        if self._source is not None:
+            return  # the source moves the reference
         if self.mode is FlightMode.MISSION and self.mission.state is MissionState.COMPLETE:
             self.mission.current, self.mission.state = 0, MissionState.NOT_STARTED
         here = self.vehicle.x[:3].copy()
@@ -282,14 +336,20 @@ class Navigator:
         )
         return legs
 
+    def rtl_destination(self, start: np.ndarray) -> np.ndarray:
+        """North and east of the closest safe point: home or a rally point (PX4 RTL_TYPE 0)."""
+        points = [np.zeros(2), *(p[:2] for p in self.safe_points)]
+        return min(points, key=lambda p: math.dist(p, start[:2]))
+
     def _rtl_legs(self, start: np.ndarray) -> list[Leg]:
         return_z = min(start[2], -float(self.params["RTL_RETURN_ALT"]))
         climb = np.array([start[0], start[1], return_z])
-        home = np.array([0.0, 0.0, return_z])
+        north, east = self.rtl_destination(start)
+        above = np.array([north, east, return_z])
         return [
             Leg(climb, float(self.params["MPC_TKO_SPEED"])),
-            Leg(home, self._cruise()),
-            *self._land_legs(home),
+            Leg(above, self._cruise()),
+            *self._land_legs(above),
         ]
 
     def _cruise(self) -> float:

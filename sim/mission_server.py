@@ -1,7 +1,9 @@
-"""Mission protocol, vehicle side (PX4 behaviour): upload, download, clear, set current.
+"""Mission protocol, vehicle side (PX4 behaviour): upload, download and clear of the mission,
+fence and rally lists (``mission_type`` 0, 1, 2).
 
-An upload is received into a buffer and only replaces the active mission when every item has
-arrived and validated, so an aborted or stale transfer never leaves a partial mission.  The
+An upload is received into a buffer and only replaces the stored list when every item has
+arrived and the owner accepted it, so an aborted or stale transfer never leaves a partial
+list.  The
 vehicle drives the upload: it requests item ``seq`` with MISSION_REQUEST_INT and re-requests
 on silence (a wall-clock timeout: link timing does not scale with ``--speed``).  Duplicated
 or out-of-order items are answered by re-requesting the item still missing; a repeated last
@@ -11,55 +13,28 @@ item after completion is answered by repeating the ACK.  Downloads are answered 
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from prreach_gcs.link import Message, MissionItem
-from sim.constants import Cmd, Frame, MissionResult
+from sim.constants import MissionResult
 
-__all__ = ["MissionServer", "validate_item"]
+__all__ = ["MISSION_TYPES", "Installer", "MissionServer"]
 
 log = logging.getLogger(__name__)
 
-_POSITION_FRAMES = {
-    Frame.GLOBAL,
-    Frame.GLOBAL_RELATIVE_ALT,
-    Frame.GLOBAL_INT,
-    Frame.GLOBAL_RELATIVE_ALT_INT,
-    Frame.GLOBAL_TERRAIN_ALT,
-    Frame.GLOBAL_TERRAIN_ALT_INT,
-}
-_NAV_WITH_POSITION = {Cmd.NAV_WAYPOINT, Cmd.NAV_LOITER_TIME, Cmd.NAV_TAKEOFF, Cmd.NAV_LAND}
-_SUPPORTED_NAV = _NAV_WITH_POSITION | {Cmd.NAV_RETURN_TO_LAUNCH}
-_NAV_RANGE = range(16, 100)  # MAV_CMD_NAV_* live below 100; DO_* are skipped if unknown
-MISSION_TYPE_MISSION = 0
+MISSION_TYPES = (0, 1, 2)  # MAV_MISSION_TYPE mission, fence, rally
 
 Send = Callable[..., None]  # send(name, **fields) on the link the peer spoke on
-
-
-def validate_item(item: MissionItem) -> MissionResult:
-    """PX4-style checks: supported frame and command, finite altitude, valid lat/lon."""
-    if item.command in _NAV_RANGE and item.command not in _SUPPORTED_NAV:
-        return MissionResult.UNSUPPORTED
-    if item.command not in _NAV_WITH_POSITION:
-        return MissionResult.ACCEPTED
-    if item.frame not in _POSITION_FRAMES:
-        return MissionResult.UNSUPPORTED_FRAME
-    if not math.isfinite(item.z):
-        return MissionResult.INVALID_PARAM7
-    if not -900_000_000 <= item.x <= 900_000_000:
-        return MissionResult.INVALID_PARAM5_X
-    if not -1_800_000_000 <= item.y <= 1_800_000_000:
-        return MissionResult.INVALID_PARAM6_Y
-    return MissionResult.ACCEPTED
+Installer = Callable[[int, list[MissionItem]], MissionResult]
 
 
 @dataclass
 class _Receive:
     send: Send
     peer: tuple[int, int]
+    mission_type: int
     count: int
     items: list[MissionItem]
     deadline_s: float
@@ -68,12 +43,13 @@ class _Receive:
 
 
 class MissionServer:
-    """Holds the active mission and runs transfers with ground stations.
+    """Holds the mission, fence and rally lists and runs transfers with ground stations.
 
     Parameters
     ----------
-    on_mission
-        Called with the new item list when an upload completes or the mission is cleared.
+    install
+        Called with ``(mission_type, items)`` when an upload completes or a list is cleared;
+        its result is the MISSION_ACK, and only an ACCEPTED list is stored.
     timeout_s, retries
         Re-request period and how many re-requests before an upload is abandoned.
     clock
@@ -82,23 +58,39 @@ class MissionServer:
 
     def __init__(
         self,
-        on_mission: Callable[[list[MissionItem]], None],
+        install: Installer,
         *,
         timeout_s: float = 0.25,
         retries: int = 20,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
-        self.items: list[MissionItem] = []
-        self._on_mission = on_mission
+        self.lists: dict[int, list[MissionItem]] = {kind: [] for kind in MISSION_TYPES}
+        self._install_list = install
         self.timeout_s = timeout_s
         self.retries = retries
         self._clock = clock
         self._rx: _Receive | None = None
-        self._last_done: tuple[tuple[int, int], int] | None = None  # (peer, count) of last upload
+        self._last_done: tuple[tuple[int, int], int, int] | None = None  # peer, type, count
+        self._handlers: dict[str, Callable[[Message, Send, tuple[int, int]], None]] = {
+            "MISSION_COUNT": self._on_mission_count,
+            "MISSION_ITEM_INT": self._on_mission_item_int,
+            "MISSION_REQUEST_LIST": self._on_mission_request_list,
+            "MISSION_REQUEST_INT": self._on_mission_request_int,
+            "MISSION_REQUEST": self._on_mission_request_int,  # answered with ITEM_INT
+            "MISSION_CLEAR_ALL": self._on_mission_clear_all,
+        }
+
+    def handles(self, name: str) -> bool:
+        return name in self._handlers
+
+    @property
+    def items(self) -> list[MissionItem]:
+        """The stored mission (type 0)."""
+        return self.lists[0]
 
     def handle(self, message: Message, send: Send) -> None:
         """React to one mission-protocol message from a ground station."""
-        handler = getattr(self, f"_on_{message.name.lower()}", None)
+        handler = self._handlers.get(message.name)
         if handler is not None:
             handler(message, send, (message.sysid, message.compid))
 
@@ -111,7 +103,7 @@ class MissionServer:
             log.info(
                 "mission upload from %s abandoned at item %d/%d", rx.peer, len(rx.items), rx.count
             )
-            self._ack(rx.send, rx.peer, MissionResult.OPERATION_CANCELLED, MISSION_TYPE_MISSION)
+            self._ack(rx.send, rx.peer, MissionResult.OPERATION_CANCELLED, rx.mission_type)
             self._rx = None
             return
         rx.retries_left -= 1
@@ -120,14 +112,14 @@ class MissionServer:
     # -- upload --------------------------------------------------------------------------
     def _on_mission_count(self, message: Message, send: Send, peer: tuple[int, int]) -> None:
         mission_type = int(message.get("mission_type", 0))
-        if mission_type != MISSION_TYPE_MISSION:
+        if mission_type not in MISSION_TYPES:
             self._ack(send, peer, MissionResult.UNSUPPORTED, mission_type)
             return
         count = int(message["count"])
         rx, now_s = self._rx, self._clock()
         if (
             rx is not None
-            and (rx.peer, rx.count) == (peer, count)
+            and (rx.peer, rx.mission_type, rx.count) == (peer, mission_type, count)
             and (now_s - rx.started_s < self.timeout_s)
         ):
             # The COUNT that began this transfer, duplicated or re-sent before our request got
@@ -135,17 +127,18 @@ class MissionServer:
             self._request(rx)
             return
         if count == 0:
-            self._install([], send, peer)
+            self._install(mission_type, [], send, peer)
             return
-        self._rx = _Receive(send, peer, count, [], 0.0, self.retries, now_s)
+        self._rx = _Receive(send, peer, mission_type, count, [], 0.0, self.retries, now_s)
         self._request(self._rx)
 
     def _on_mission_item_int(self, message: Message, send: Send, peer: tuple[int, int]) -> None:
         rx = self._rx
         seq = int(message["seq"])
-        if rx is None or rx.peer != peer:
-            if self._last_done == (peer, seq + 1):  # our ACK was lost: repeat it
-                self._ack(send, peer, MissionResult.ACCEPTED, MISSION_TYPE_MISSION)
+        mission_type = int(message.get("mission_type", 0))
+        if rx is None or (rx.peer, rx.mission_type) != (peer, mission_type):
+            if self._last_done == (peer, mission_type, seq + 1):  # our ACK was lost: repeat it
+                self._ack(send, peer, MissionResult.ACCEPTED, mission_type)
             return
         if seq == len(rx.items):
             rx.items.append(MissionItem.from_message(message))
@@ -157,19 +150,18 @@ class MissionServer:
 
     def _finish(self, rx: _Receive) -> None:
         self._rx = None
-        for item in rx.items:
-            result = validate_item(item)
-            if result is not MissionResult.ACCEPTED:
-                log.info("mission item %d rejected: %s", item.seq, result.name)
-                self._ack(rx.send, rx.peer, result, MISSION_TYPE_MISSION)
-                return
-        self._install(rx.items, rx.send, rx.peer)
+        self._install(rx.mission_type, rx.items, rx.send, rx.peer)
 
-    def _install(self, items: list[MissionItem], send: Send, peer: tuple[int, int]) -> None:
-        self.items = items
-        self._last_done = (peer, len(items))
-        self._ack(send, peer, MissionResult.ACCEPTED, MISSION_TYPE_MISSION)
-        self._on_mission(items)
+    def _install(
+        self, mission_type: int, items: list[MissionItem], send: Send, peer: tuple[int, int]
+    ) -> None:
+        result = self._install_list(mission_type, items)
+        if result is MissionResult.ACCEPTED:
+            self.lists[mission_type] = items
+            self._last_done = (peer, mission_type, len(items))
+        else:
+            log.info("mission type %d upload rejected: %s", mission_type, result.name)
+        self._ack(send, peer, result, mission_type)
 
     def _request(self, rx: _Receive) -> None:
         rx.deadline_s = self._clock() + self.timeout_s
@@ -178,13 +170,13 @@ class MissionServer:
             target_system=rx.peer[0],
             target_component=rx.peer[1],
             seq=len(rx.items),
-            mission_type=MISSION_TYPE_MISSION,
+            mission_type=rx.mission_type,
         )
 
     # -- download, clear -----------------------------------------------------------------
     def _on_mission_request_list(self, message: Message, send: Send, peer: tuple[int, int]) -> None:
         mission_type = int(message.get("mission_type", 0))
-        count = len(self.items) if mission_type == MISSION_TYPE_MISSION else 0
+        count = len(self.lists.get(mission_type, []))
         send(
             "MISSION_COUNT",
             target_system=peer[0],
@@ -195,25 +187,27 @@ class MissionServer:
 
     def _on_mission_request_int(self, message: Message, send: Send, peer: tuple[int, int]) -> None:
         seq = int(message["seq"])
-        if int(message.get("mission_type", 0)) != MISSION_TYPE_MISSION or not 0 <= seq < len(
-            self.items
-        ):
-            self._ack(
-                send, peer, MissionResult.INVALID_SEQUENCE, int(message.get("mission_type", 0))
-            )
+        mission_type = int(message.get("mission_type", 0))
+        items = self.lists.get(mission_type, [])
+        if not 0 <= seq < len(items):
+            self._ack(send, peer, MissionResult.INVALID_SEQUENCE, mission_type)
             return
-        fields = self.items[seq].to_fields()
+        fields = {**items[seq].to_fields(), "mission_type": mission_type}
         send("MISSION_ITEM_INT", target_system=peer[0], target_component=peer[1], **fields)
-
-    _on_mission_request = _on_mission_request_int  # answered with ITEM_INT (we claim MISSION_INT)
 
     def _on_mission_clear_all(self, message: Message, send: Send, peer: tuple[int, int]) -> None:
         mission_type = int(message.get("mission_type", 0))
-        if mission_type == MISSION_TYPE_MISSION:
+        if mission_type == 255:  # MAV_MISSION_TYPE_ALL
             self._rx = None
-            self._install([], send, peer)
-        else:
+            for kind in MISSION_TYPES:
+                self._install_list(kind, [])
+                self.lists[kind] = []
             self._ack(send, peer, MissionResult.ACCEPTED, mission_type)
+        elif mission_type in MISSION_TYPES:
+            self._rx = None
+            self._install(mission_type, [], send, peer)
+        else:
+            self._ack(send, peer, MissionResult.UNSUPPORTED, mission_type)
 
     def _ack(
         self, send: Send, peer: tuple[int, int], result: MissionResult, mission_type: int

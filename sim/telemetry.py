@@ -2,31 +2,69 @@
 
 Rates follow PX4's link modes: the GCS link (18570 + i) streams like PX4's *normal* mode,
 the API link (14580 + i) like its *onboard* mode, both slightly reduced so that ``--speed``
-runs stay cheap.  Rates are in simulated time.
+runs stay cheap.  Rates are in simulated time.  Builders read a :class:`VehicleView`, the
+vehicle's state sampled by the autopilot, and nothing else.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.link import message_id
+from sim.battery import BatteryReading
 from sim.constants import (
     ALL_SENSORS,
     CAPABILITIES,
     ESTIMATOR_GPS_GLITCH,
     ESTIMATOR_HEALTHY,
     MAV_AUTOPILOT_PX4,
+    MAV_BATTERY_FUNCTION_ALL,
+    MAV_BATTERY_TYPE_LIPO,
     MAV_TYPE_QUADROTOR,
+    LandedState,
+    MissionState,
 )
 
-if TYPE_CHECKING:
-    from sim.autopilot import Autopilot
+__all__ = ["API_RATES_HZ", "BUILDERS", "GCS_RATES_HZ", "STREAMABLE", "Streams", "VehicleView"]
 
-__all__ = ["API_RATES_HZ", "BUILDERS", "GCS_RATES_HZ", "STREAMABLE", "Streams"]
+
+@dataclass(frozen=True)
+class VehicleView:
+    """What telemetry reports, sampled from the autopilot when a message is built."""
+
+    t_s: float
+    sysid: int
+    home: LocalFrame
+    x: np.ndarray
+    global_position: tuple[int, int, float]  # lat, lon (1e-7 deg), altitude AMSL (m)
+    base_mode: int
+    custom_mode: int
+    system_status: int
+    sensor_health: int
+    gps_faulty: bool
+    landed_state: LandedState
+    mission_seq: int
+    mission_total: int
+    mission_state: MissionState
+    in_mission_mode: bool
+    wind_n_e: tuple[float, float]
+    wind_sigma_m_s: float
+    battery: BatteryReading
+
+    @property
+    def time_boot_ms(self) -> int:
+        return int(self.t_s * 1000) & 0xFFFFFFFF
+
+    @property
+    def time_usec(self) -> int:
+        return int(self.t_s * 1e6)
+
 
 GCS_RATES_HZ = {
     "HEARTBEAT": 1.0,
@@ -41,6 +79,7 @@ GCS_RATES_HZ = {
     "ESTIMATOR_STATUS": 1.0,
     "WIND_COV": 1.0,
     "VFR_HUD": 4.0,
+    "BATTERY_STATUS": 1.0,
 }
 API_RATES_HZ = {
     **GCS_RATES_HZ,
@@ -58,39 +97,38 @@ API_RATES_HZ = {
 _MAX_RATE_HZ = 100.0  # one message per model step at most
 
 
-def _ned_velocity(ap: Autopilot) -> np.ndarray:
+def _ned_velocity(ap: VehicleView) -> np.ndarray:
     """Body velocities rotated by yaw into NED (the small-angle model's body frame)."""
-    x = ap.vehicle.x
+    x = ap.x
     psi = x[5]
     c, s = math.cos(psi), math.sin(psi)
     return np.array([c * x[6] - s * x[7], s * x[6] + c * x[7], x[8]])
 
 
-def _heading_cdeg(ap: Autopilot) -> int:
-    return int(math.degrees(ap.vehicle.x[5]) * 100) % 36000
+def _heading_cdeg(ap: VehicleView) -> int:
+    return int(math.degrees(ap.x[5]) * 100) % 36000
 
 
-def _heartbeat(ap: Autopilot) -> dict[str, Any]:
-    base_mode, custom_mode = ap.mode_bits()
+def _heartbeat(ap: VehicleView) -> dict[str, Any]:
     return dict(
         type=MAV_TYPE_QUADROTOR,
         autopilot=MAV_AUTOPILOT_PX4,
-        base_mode=base_mode,
-        custom_mode=custom_mode,
-        system_status=ap.system_status(),
+        base_mode=ap.base_mode,
+        custom_mode=ap.custom_mode,
+        system_status=ap.system_status,
         mavlink_version=3,
     )
 
 
-def _sys_status(ap: Autopilot) -> dict[str, Any]:
+def _sys_status(ap: VehicleView) -> dict[str, Any]:
     return dict(
         onboard_control_sensors_present=ALL_SENSORS,
         onboard_control_sensors_enabled=ALL_SENSORS,
-        onboard_control_sensors_health=ap.sensor_health(),
+        onboard_control_sensors_health=ap.sensor_health,
         load=250,
-        voltage_battery=16_200,
-        current_battery=-1,
-        battery_remaining=-1,
+        voltage_battery=int(ap.battery.voltage_v * 1000),
+        current_battery=int(ap.battery.current_a * 100),
+        battery_remaining=round(ap.battery.remaining * 100),
         drop_rate_comm=0,
         errors_comm=0,
         errors_count1=0,
@@ -100,10 +138,10 @@ def _sys_status(ap: Autopilot) -> dict[str, Any]:
     )
 
 
-def _attitude(ap: Autopilot) -> dict[str, Any]:
-    x = ap.vehicle.x
+def _attitude(ap: VehicleView) -> dict[str, Any]:
+    x = ap.x
     return dict(
-        time_boot_ms=ap.time_boot_ms(),
+        time_boot_ms=ap.time_boot_ms,
         roll=x[3],
         pitch=x[4],
         yaw=x[5],
@@ -113,21 +151,21 @@ def _attitude(ap: Autopilot) -> dict[str, Any]:
     )
 
 
-def _local_position(ap: Autopilot) -> dict[str, Any]:
-    x = ap.vehicle.x
+def _local_position(ap: VehicleView) -> dict[str, Any]:
+    x = ap.x
     vn, ve, vd = _ned_velocity(ap)
-    return dict(time_boot_ms=ap.time_boot_ms(), x=x[0], y=x[1], z=x[2], vx=vn, vy=ve, vz=vd)
+    return dict(time_boot_ms=ap.time_boot_ms, x=x[0], y=x[1], z=x[2], vx=vn, vy=ve, vz=vd)
 
 
-def _global_position(ap: Autopilot) -> dict[str, Any]:
-    lat, lon, alt = ap.global_position()
+def _global_position(ap: VehicleView) -> dict[str, Any]:
+    lat, lon, alt = ap.global_position
     vn, ve, vd = _ned_velocity(ap) * 100
     return dict(
-        time_boot_ms=ap.time_boot_ms(),
+        time_boot_ms=ap.time_boot_ms,
         lat=lat,
         lon=lon,
         alt=int(alt * 1000),
-        relative_alt=int(-ap.vehicle.x[2] * 1000),
+        relative_alt=int(-ap.x[2] * 1000),
         vx=int(vn),
         vy=int(ve),
         vz=int(vd),
@@ -135,12 +173,12 @@ def _global_position(ap: Autopilot) -> dict[str, Any]:
     )
 
 
-def _gps_raw(ap: Autopilot) -> dict[str, Any]:
-    lat, lon, alt = ap.global_position()
+def _gps_raw(ap: VehicleView) -> dict[str, Any]:
+    lat, lon, alt = ap.global_position
     vn, ve, _ = _ned_velocity(ap)
-    degraded = ap.gps_faulty()
+    degraded = ap.gps_faulty
     return dict(
-        time_usec=ap.time_usec(),
+        time_usec=ap.time_usec,
         fix_type=2 if degraded else 3,
         lat=lat,
         lon=lon,
@@ -159,11 +197,11 @@ def _gps_raw(ap: Autopilot) -> dict[str, Any]:
     )
 
 
-def _home_position(ap: Autopilot) -> dict[str, Any]:
+def _home_position(ap: VehicleView) -> dict[str, Any]:
     return dict(
-        latitude=int(np.rint(ap.frame.lat_deg * 1e7)),
-        longitude=int(np.rint(ap.frame.lon_deg * 1e7)),
-        altitude=int(ap.frame.alt_m * 1000),
+        latitude=int(np.rint(ap.home.lat_deg * 1e7)),
+        longitude=int(np.rint(ap.home.lon_deg * 1e7)),
+        altitude=int(ap.home.alt_m * 1000),
         x=0.0,
         y=0.0,
         z=0.0,
@@ -171,28 +209,27 @@ def _home_position(ap: Autopilot) -> dict[str, Any]:
         approach_x=0.0,
         approach_y=0.0,
         approach_z=0.0,
-        time_usec=ap.time_usec(),
+        time_usec=ap.time_usec,
     )
 
 
-def _extended_sys_state(ap: Autopilot) -> dict[str, Any]:
-    return dict(vtol_state=0, landed_state=int(ap.nav.landed_state))
+def _extended_sys_state(ap: VehicleView) -> dict[str, Any]:
+    return dict(vtol_state=0, landed_state=int(ap.landed_state))
 
 
-def _mission_current(ap: Autopilot) -> dict[str, Any]:
-    mission = ap.nav.mission
+def _mission_current(ap: VehicleView) -> dict[str, Any]:
     return dict(
-        seq=mission.current,
-        total=len(mission.items),
-        mission_state=int(mission.state),
-        mission_mode=1 if ap.in_mission_mode() else 0,
+        seq=ap.mission_seq,
+        total=ap.mission_total,
+        mission_state=int(ap.mission_state),
+        mission_mode=1 if ap.in_mission_mode else 0,
     )
 
 
-def _estimator_status(ap: Autopilot) -> dict[str, Any]:
-    glitch = ap.gps_faulty()
+def _estimator_status(ap: VehicleView) -> dict[str, Any]:
+    glitch = ap.gps_faulty
     return dict(
-        time_usec=ap.time_usec(),
+        time_usec=ap.time_usec,
         flags=ESTIMATOR_HEALTHY | (ESTIMATOR_GPS_GLITCH if glitch else 0),
         vel_ratio=0.05,
         pos_horiz_ratio=1.5 if glitch else 0.05,
@@ -205,36 +242,36 @@ def _estimator_status(ap: Autopilot) -> dict[str, Any]:
     )
 
 
-def _wind_cov(ap: Autopilot) -> dict[str, Any]:
-    wind_n, wind_e = ap.vehicle.wind_estimate_m_s()
-    sigma_m_s = ap.vehicle.wind_model.sigma / ap.vehicle.wind_model.drag_n_per_m_s
+def _wind_cov(ap: VehicleView) -> dict[str, Any]:
+    wind_n, wind_e = ap.wind_n_e
+    sigma_m_s = ap.wind_sigma_m_s
     return dict(
-        time_usec=ap.time_usec(),
+        time_usec=ap.time_usec,
         wind_x=wind_n,
         wind_y=wind_e,
         wind_z=0.0,
         var_horiz=2 * sigma_m_s**2,
         var_vert=0.0,
-        wind_alt=float(ap.frame.alt_m - ap.vehicle.x[2]),
+        wind_alt=float(ap.home.alt_m - ap.x[2]),
         horiz_accuracy=sigma_m_s,
         vert_accuracy=0.0,
     )
 
 
-def _vfr_hud(ap: Autopilot) -> dict[str, Any]:
+def _vfr_hud(ap: VehicleView) -> dict[str, Any]:
     vn, ve, vd = _ned_velocity(ap)
     speed = math.hypot(vn, ve)
     return dict(
         airspeed=speed,
         groundspeed=speed,
         heading=_heading_cdeg(ap) // 100,
-        throttle=0 if ap.nav.landed else 50,
-        alt=float(ap.frame.alt_m - ap.vehicle.x[2]),
+        throttle=0 if ap.landed_state is LandedState.ON_GROUND else 50,
+        alt=float(ap.home.alt_m - ap.x[2]),
         climb=-vd,
     )
 
 
-def _autopilot_version(ap: Autopilot) -> dict[str, Any]:
+def _autopilot_version(ap: VehicleView) -> dict[str, Any]:
     return dict(
         capabilities=CAPABILITIES,
         flight_sw_version=(1 << 24) | (15 << 16) | (0 << 8) | 255,  # "1.15.0 release"
@@ -251,7 +288,29 @@ def _autopilot_version(ap: Autopilot) -> dict[str, Any]:
     )
 
 
-BUILDERS: dict[str, Callable[[Autopilot], dict[str, Any]]] = {
+def _battery_status(ap: VehicleView) -> dict[str, Any]:
+    battery = ap.battery
+    cell_mv = int(battery.cell_voltage_v * 1000)
+    cells = min(battery.cells, 10)
+    return dict(
+        id=0,
+        battery_function=MAV_BATTERY_FUNCTION_ALL,
+        type=MAV_BATTERY_TYPE_LIPO,
+        temperature=32767,  # INT16_MAX: unknown
+        voltages=[cell_mv] * cells + [65535] * (10 - cells),
+        current_battery=int(battery.current_a * 100),
+        current_consumed=int(battery.consumed_mah),
+        energy_consumed=-1,
+        battery_remaining=round(battery.remaining * 100),
+        time_remaining=battery.time_remaining_s,
+        charge_state=int(battery.charge),
+        voltages_ext=[0, 0, 0, 0],
+        mode=0,
+        fault_bitmask=0,
+    )
+
+
+BUILDERS: dict[str, Callable[[VehicleView], dict[str, Any]]] = {
     "HEARTBEAT": _heartbeat,
     "SYS_STATUS": _sys_status,
     "ATTITUDE": _attitude,
@@ -265,6 +324,7 @@ BUILDERS: dict[str, Callable[[Autopilot], dict[str, Any]]] = {
     "WIND_COV": _wind_cov,
     "VFR_HUD": _vfr_hud,
     "AUTOPILOT_VERSION": _autopilot_version,
+    "BATTERY_STATUS": _battery_status,
 }
 STREAMABLE = {message_id(name): name for name in BUILDERS}
 

@@ -65,6 +65,13 @@ class Vehicle:
         self.faults: list[Cause] = []  # active failure causes, most recent last
         self.gust = np.zeros(self.models[Cause.NONE].Bw.shape[1])
         self._gust_left = 0
+        self.u = np.zeros(self.K.shape[0])  # the last control input
+
+    @property
+    def thrust_ratio(self) -> float:
+        """Thrust over hover thrust (the input's first entry is the deviation from m g)."""
+        params = self.models[Cause.NONE].params
+        return 1.0 + float(self.u[0]) / (params.mass_kg * params.gravity_m_s2)
 
     @property
     def cause(self) -> Cause:
@@ -113,7 +120,7 @@ class Vehicle:
     def step(self, x_ref: np.ndarray) -> None:
         """Advance one model step of ``DT_S`` seconds tracking ``x_ref`` under the current gust."""
         model = self.model
-        u = -self.K @ (self.x - x_ref)
+        u = self.u = -self.K @ (self.x - x_ref)
         # Only the sensor cause's A has position columns beyond the identity (its drift), and
         # the drift acts on the tracking error: apply A about the reference's (x, y).
         about = np.zeros(N_STATES)
@@ -127,6 +134,7 @@ class Vehicle:
         rest[:2] = self.x[:2]
         rest[5] = self.x[5]
         self.x = rest
+        self.u = np.zeros_like(self.u)
 
     def wind_estimate_m_s(self) -> tuple[float, float]:
         """The wind a PX4 estimator would report: the current gust's force read back as speed."""

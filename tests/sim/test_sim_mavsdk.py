@@ -19,7 +19,7 @@ import pytest
 from mavsdk import Autopilot, ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.failure import Failure, FailureError, FailureType, FailureUnit
-from mavsdk.plugins.mission_raw import MissionRaw
+from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
 from mavsdk.plugins.param import Param
 from mavsdk.plugins.telemetry import LandedState, Telemetry
 
@@ -80,6 +80,25 @@ def _waypoints(path: Path) -> list[tuple[float, float, float]]:
     return [(float(r[8]), float(r[9]), float(r[10])) for r in rows if r[3] == "16"]
 
 
+def _without_home(imported) -> list[MissionItem]:
+    """A QGC WPL file's items without line 0, the home position (QGroundControl does not
+    upload it to PX4, whose feasibility check refuses a waypoint before the take-off)."""
+    items = imported.mission_items[1:]
+    fields = ("frame", "command", "autocontinue", "param1", "param2", "param3", "param4")
+    return [
+        MissionItem(
+            seq=seq,
+            current=int(seq == 0),
+            x=i.x,
+            y=i.y,
+            z=i.z,
+            mission_type=i.mission_type,
+            **{name: getattr(i, name) for name in fields},
+        )
+        for seq, i in enumerate(items)
+    ]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "mission_file",
@@ -90,9 +109,9 @@ def test_flies_imported_mission_and_lands(vehicle, mission_file) -> None:
     telemetry, action, mission = Telemetry(system), Action(system), MissionRaw(system)
     plan_path = MISSIONS / mission_file
     if plan_path.suffix == ".plan":
-        imported = mission.import_qgroundcontrol_mission(str(plan_path))
+        items = mission.import_qgroundcontrol_mission(str(plan_path)).mission_items
     else:
-        imported = mission.import_mission_planner_mission(str(plan_path))
+        items = _without_home(mission.import_mission_planner_mission(str(plan_path)))
     track: list[tuple[float, float, float]] = []
     lock = threading.Lock()
 
@@ -104,11 +123,9 @@ def test_flies_imported_mission_and_lands(vehicle, mission_file) -> None:
 
     telemetry.subscribe_position(on_position)
     until(telemetry.health_all_ok, 10.0, "health_all_ok")
-    mission.upload_mission(imported.mission_items)
+    mission.upload_mission(items)
     downloaded = mission.download_mission()
-    assert [(i.command, i.x, i.y) for i in downloaded] == [
-        (i.command, i.x, i.y) for i in imported.mission_items
-    ]
+    assert [(i.command, i.x, i.y) for i in downloaded] == [(i.command, i.x, i.y) for i in items]
     action.arm()
     mission.start_mission()
     until(mission.is_mission_finished, 120.0, "mission finished")

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from prreach_gcs.link import Message, MissionItem
+from sim.constants import MissionResult
 from sim.mission_server import MissionServer
 
 GCS = (255, 190)
@@ -30,7 +31,12 @@ def _count(count: int) -> Message:
 def _server(clock: Clock):
     installed: list[list[MissionItem]] = []
     sent: list[tuple[str, dict[str, Any]]] = []
-    server = MissionServer(installed.append, clock=clock)
+
+    def install(mission_type: int, items: list[MissionItem]) -> MissionResult:
+        installed.append(items)
+        return MissionResult.ACCEPTED
+
+    server = MissionServer(install, clock=clock)
     return server, installed, lambda name, **fields: sent.append((name, fields)), sent
 
 
