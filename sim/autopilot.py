@@ -287,8 +287,7 @@ class Autopilot:
             float(message["z"]),
         )
         sender = (message.sysid, message.compid)
-        frame = int(message["frame"])
-        self._command(Command(int(message["command"]), params, sender, port, frame))
+        self._command(Command(int(message["command"]), params, sender, port))
 
     def _on_command_ack(self, port: Port, message: Message) -> None:
         if int(message["command"]) != Cmd.ARM_AUTHORIZATION_REQUEST:

@@ -30,7 +30,6 @@ from sim.constants import (
     POSCTL_ORBIT,
     AutoMode,
     Cmd,
-    Frame,
     MainMode,
     Result,
 )
@@ -59,7 +58,6 @@ _MODE_NAMES: dict[int | None, str] = {
     MainMode.ACRO: "Acro",
     MainMode.STABILIZED: "Stabilized",
 }
-_RELATIVE_COMMAND_FRAMES = {Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_RELATIVE_ALT_INT}
 _ORBIT_DEFAULT_RADIUS_M = 1.0  # PX4's orbit task defaults
 _ORBIT_DEFAULT_SPEED_M_S = 1.0
 _ORBIT_MAX_SPEED_M_S = 10.0
@@ -81,13 +79,15 @@ def custom_mode_of(mode: FlightMode) -> int:
 
 @dataclass(frozen=True)
 class Command:
-    """COMMAND_LONG or COMMAND_INT, normalised (``params[4:6]`` in degrees for COMMAND_INT)."""
+    """COMMAND_LONG or COMMAND_INT, normalised (``params[4:6]`` in degrees for COMMAND_INT).
+
+    Like PX4's receiver, the COMMAND_INT frame is dropped: altitudes (param7 / z) are AMSL.
+    """
 
     command: int
     params: tuple[float, ...]
     sender: tuple[int, int]
     port: Port
-    frame: int = Frame.GLOBAL  # COMMAND_LONG positions are AMSL, as PX4 reads them
 
 
 def _finite_int(value: float) -> int | None:
@@ -289,17 +289,14 @@ class Commander:
         return self._switch(FlightMode.TAKEOFF)
 
     def _target(self, cmd: Command) -> np.ndarray:
-        """The NED target of a command's lat / lon / alt (NaN keeps the current value)."""
+        """The NED target of a command's lat / lon / AMSL alt (NaN keeps the current value)."""
         here = self.nav.ref_pos if not self.nav.landed else self.vehicle.x[:3]
         lat, lon, alt = cmd.params[4:7]
         if math.isfinite(lat) and math.isfinite(lon):
             north, east = self.home.to_ned(lat, lon)[:2]
         else:
             north, east = here[0], here[1]
-        down = here[2]
-        if math.isfinite(alt):
-            relative = cmd.frame in _RELATIVE_COMMAND_FRAMES
-            down = -(alt if relative else alt - self.home.alt_m)
+        down = self.home.alt_m - alt if math.isfinite(alt) else here[2]
         return np.array([north, east, down], dtype=float)
 
     def _reposition(self, cmd: Command) -> Result:
@@ -315,11 +312,11 @@ class Commander:
         return Result.ACCEPTED
 
     def _change_altitude(self, cmd: Command) -> Result:
-        altitude, frame = cmd.params[0], _finite_int(cmd.params[1])
+        """PX4 reads param1 as AMSL whatever frame param2 names."""
+        altitude = cmd.params[0]
         target = self.nav.ref_pos.copy()
         if math.isfinite(altitude):
-            relative = frame in _RELATIVE_COMMAND_FRAMES
-            target[2] = -(altitude if relative else altitude - self.home.alt_m)
+            target[2] = self.home.alt_m - altitude
         if not self.fence.allows(target):
             self._statustext(MAV_SEVERITY_CRITICAL, "Altitude change is outside geofence")
             return self._switch(FlightMode.HOLD)

@@ -1,9 +1,5 @@
-"""MAVSDK (native 4.x binding) flies the simulator like a PX4 over real UDP.
-
-MAVSDK 4 runs MAVSDK's C++ core in-process (``libcmavsdk.so`` through ctypes); there is no
-``mavsdk_server`` any more.  It listens with ``udpin://0.0.0.0:14540+i`` and speaks only
-after hearing the vehicle.  Every wait is a condition with a deadline.
-"""
+"""MAVSDK (native 4.x binding) flies the simulator like a PX4 over real UDP (the fixtures
+are in ``conftest.py``)."""
 
 from __future__ import annotations
 
@@ -11,12 +7,11 @@ import json
 import math
 import threading
 import time
-from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
-from mavsdk import Autopilot, ComponentType, Configuration, Mavsdk
+from mavsdk import Autopilot
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.failure import Failure, FailureError, FailureType, FailureUnit
 from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
@@ -25,31 +20,10 @@ from mavsdk.plugins.telemetry import LandedState, Telemetry
 
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.link import MavlinkEndpoint, wait_for
-from sim.harness import poll_until
+from sim.harness import poll_until as until
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
-SPEED = 20.0
 WAYPOINT_TOLERANCE_M = 1.0  # the vehicle passes within this of every mission waypoint
-
-
-def until(condition: Callable[[], bool], timeout_s: float, what: str) -> None:
-    try:
-        poll_until(condition, timeout_s, what, interval_s=0.02)
-    except TimeoutError as timeout:
-        pytest.fail(str(timeout))
-
-
-@pytest.fixture
-def vehicle(sims) -> Iterator[tuple[object, object]]:
-    sim = sims.start(speed=SPEED)
-    mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    mavsdk.add_any_connection(f"udpin://0.0.0.0:{sim.ports['api_client']}")
-    system = mavsdk.first_autopilot(10.0)
-    assert system is not None, sim.log_text()
-    try:
-        yield sim, system
-    finally:
-        mavsdk.destroy()
 
 
 def test_connects_as_px4_with_all_health_ok(vehicle) -> None:
@@ -184,6 +158,9 @@ def test_wind_params_show_in_wind_cov(vehicle) -> None:
     with _gcs_link(sim) as gcs:
         params.set_param_float("SIH_WIND_N", 2.0)
         params.set_param_float("SIH_WIND_E", -3.0)
+        drain_until = time.monotonic() + 0.3  # WIND_COV still in flight from before the write
+        while time.monotonic() < drain_until:
+            gcs.poll(0.05)
         samples = []
         deadline = time.monotonic() + 10.0
         while len(samples) < 20 and time.monotonic() < deadline:
