@@ -202,7 +202,8 @@ class Navigator:
         self.vehicle.tick_wind()
         if self.landed and not self._lift_off_by_source():
             self.vehicle.rest_on_ground()
-            self.ref_pos = self.vehicle.x[:3].copy()
+            if self._source is None:
+                self.ref_pos = self.vehicle.x[:3].copy()
             self._auto_disarm(t_s)
             return
         self._advance_reference(t_s)
@@ -225,11 +226,14 @@ class Navigator:
         return bool(self._legs and self._legs[0].landing) or not self.armed
 
     def _lift_off_by_source(self) -> bool:
-        """On the ground with a source: take off once its reference rises above the ground."""
+        """On the ground with a source: its reference climbs from the vehicle's spot (the
+        ground holds it there horizontally) and takes off once clear of the ground."""
         if self._source is None or not self.armed:
             return False
-        pos, _ = self._source.advance(self.vehicle.x[:3].copy(), DT_S)
-        if pos[2] < _GROUND_Z_M - _LIFT_OFF_M:
+        start = np.array([self.vehicle.x[0], self.vehicle.x[1], self.ref_pos[2]])
+        pos, _ = self._source.advance(start, DT_S)
+        self.ref_pos = np.array([start[0], start[1], min(pos[2], _GROUND_Z_M)])
+        if self.ref_pos[2] < _GROUND_Z_M - _LIFT_OFF_M:
             self.landed = False
             self._landed_at_s = None
             return True

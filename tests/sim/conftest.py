@@ -31,12 +31,13 @@ def until(condition: Callable[[], Any], timeout_s: float, what: str) -> Any:
 
 
 @pytest.fixture
-def vehicle(sims) -> Iterator[tuple[SimProcess, object]]:
-    """A simulator at ``SPEED`` and the MAVSDK system flying it."""
-    sim = sims.start(speed=SPEED)
+def vehicle(sims, request) -> Iterator[tuple[SimProcess, object]]:
+    """A simulator at ``SPEED`` (or the speed given by indirect parametrisation) and the
+    MAVSDK system flying it."""
+    sim = sims.start(speed=getattr(request, "param", SPEED))
     mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     mavsdk.add_any_connection(f"udpin://0.0.0.0:{sim.ports['api_client']}")
-    system = mavsdk.first_autopilot(10.0)
+    system = mavsdk.first_autopilot(30.0)  # a loaded machine takes a while to start python
     assert system is not None, sim.log_text()
     try:
         yield sim, system
