@@ -16,7 +16,7 @@ from collections.abc import Callable
 import numpy as np
 
 from prreach_gcs.geodesy import LocalFrame
-from prreach_gcs.link import MavlinkEndpoint, Message, MissionItem
+from prreach_gcs.link import MavlinkEndpoint, Message
 from sim.battery import Battery
 from sim.commander import Command, Commander, custom_mode_of
 from sim.constants import (
@@ -27,20 +27,16 @@ from sim.constants import (
     MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
     MAV_MODE_FLAG_SAFETY_ARMED,
     MAV_MODE_FLAG_STABILIZE_ENABLED,
-    MAV_SEVERITY_CRITICAL,
-    MAV_SEVERITY_WARNING,
     MAV_STATE_ACTIVE,
     MAV_STATE_STANDBY,
     BatteryCharge,
     Cmd,
-    MissionResult,
     Result,
     Sensor,
 )
 from sim.failsafe import Failsafes
-from sim.feasibility import POSITION_FRAMES, RELATIVE_FRAMES, check_mission
-from sim.flight import FlightMode, Navigator, NavItem
-from sim.geofence import FenceError, parse_fence, parse_rally
+from sim.flight import FlightMode, Navigator
+from sim.lists import ListInstaller
 from sim.mission_server import MissionServer
 from sim.offboard import ExternalControl
 from sim.param_server import ParamServer
@@ -122,7 +118,14 @@ class Autopilot:
         self.param_server = ParamServer(
             self.params, self.vehicle, self.statustext, self._apply_param
         )
-        self.missions = MissionServer(self._install, clock=wall_clock)
+        installer = ListInstaller(
+            home=home,
+            params=self.params,
+            nav=self.nav,
+            commander=self.commander,
+            statustext=self.statustext,
+        )
+        self.missions = MissionServer(installer.install, clock=wall_clock)
         self._global_at: tuple[float, tuple[int, int, float]] | None = None
         self._handlers: dict[str, Handler] = {
             **self.param_server.handlers(),
@@ -367,63 +370,6 @@ class Autopilot:
             return Result.ACCEPTED
 
         return send
-
-    # -- mission, fence and rally lists ----------------------------------------------------
-    def _install(self, mission_type: int, items: list[MissionItem]) -> MissionResult:
-        """Check and install an uploaded list; the result is the upload's MISSION_ACK."""
-        try:
-            if mission_type == 1:
-                self.commander.fence = parse_fence(items, self.frame)
-            elif mission_type == 2:
-                self.nav.safe_points = parse_rally(items, self.frame)
-            else:
-                return self._install_mission(items)
-        except FenceError as error:
-            kind = "Geofence" if mission_type == 1 else "Rally points"
-            self.statustext(MAV_SEVERITY_CRITICAL, f"{kind} rejected: {error}")
-            return error.result
-        log.info("%s of %d items installed", ("fence", "rally")[mission_type - 1], len(items))
-        return MissionResult.ACCEPTED
-
-    def _install_mission(self, items: list[MissionItem]) -> MissionResult:
-        if items:
-            verdict = check_mission(
-                items, self.frame, self.params, self.commander.fence, landed=self.nav.landed
-            )
-            for warning in verdict.warnings:
-                self.statustext(MAV_SEVERITY_WARNING, warning)
-            if not verdict.accepted:
-                self.statustext(MAV_SEVERITY_CRITICAL, verdict.text)
-                return verdict.result
-        log.info("mission of %d items installed", len(items))
-        self.nav.set_mission([self._nav_item(item) for item in items])
-        return MissionResult.ACCEPTED
-
-    def _nav_item(self, item: MissionItem) -> NavItem:
-        def finite(value: float) -> float:
-            return value if math.isfinite(value) else 0.0
-
-        target = None
-        if item.frame in POSITION_FRAMES and math.isfinite(item.z):
-            altitude = item.z + self.frame.alt_m if item.frame in RELATIVE_FRAMES else item.z
-            if item.x == 0 and item.y == 0:  # "here": PX4 uses the current position
-                north, east = self.vehicle.x[0], self.vehicle.x[1]
-                down = self.frame.alt_m - altitude
-            else:
-                north, east, down = self.frame.to_ned(item.x / 1e7, item.y / 1e7, altitude)
-            target = np.array([north, east, down], dtype=float)
-        if item.command == Cmd.NAV_LAND and item.x == 0 and item.y == 0:
-            target = None
-        return NavItem(
-            seq=item.seq,
-            command=item.command,
-            target=target,
-            acceptance_m=finite(item.param2) if item.command == Cmd.NAV_WAYPOINT else 0.0,
-            hold_s=max(finite(item.param1), 0.0)
-            if item.command in (Cmd.NAV_WAYPOINT, Cmd.NAV_LOITER_TIME)
-            else 0.0,
-            speed_m_s=finite(item.param2) if item.command == Cmd.DO_CHANGE_SPEED else 0.0,
-        )
 
     def _on_reached(self, seq: int) -> None:
         log.info("mission item %d reached", seq)
