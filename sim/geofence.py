@@ -1,8 +1,7 @@
-"""Geofence and rally points: decoding the FENCE / RALLY mission lists, and the breach test.
+"""Geofence and rally points in the local frame, and the breach test.
 
-A fence is a set of inclusion and exclusion zones (polygons given vertex by vertex, each
-vertex item carrying the polygon's vertex count in param1, and circles with the radius in
-param1).  As in PX4's navigator, a position is inside when it lies in at least one inclusion
+The FENCE / RALLY lists are decoded by :mod:`prreach_gcs.link.fence` and projected here.  As
+in PX4's navigator, a position is inside when it lies in at least one inclusion
 zone (if there are any) and in no exclusion zone; ``GF_MAX_HOR_DIST`` / ``GF_MAX_VER_DIST``
 (0 = off) bound the distance from home and the height above it.
 """
@@ -15,25 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from prreach_gcs.geodesy import LocalFrame
-from prreach_gcs.link import MissionItem
-from sim.constants import Cmd, MissionResult
+from prreach_gcs.link import FenceZone, MissionItem, decode_fence, decode_rally
 from sim.params import ParamStore
 
-__all__ = ["Fence", "FenceError", "Zone", "parse_fence", "parse_rally"]
-
-_POLYGONS = {
-    Cmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION: True,
-    Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION: False,
-}
-_CIRCLES = {Cmd.NAV_FENCE_CIRCLE_INCLUSION: True, Cmd.NAV_FENCE_CIRCLE_EXCLUSION: False}
-
-
-class FenceError(ValueError):
-    """A fence or rally list that cannot be installed: the MISSION_ACK result and why."""
-
-    def __init__(self, result: MissionResult, reason: str) -> None:
-        super().__init__(reason)
-        self.result = result
+__all__ = ["Fence", "Zone", "parse_fence", "parse_rally"]
 
 
 @dataclass(frozen=True)
@@ -78,50 +62,24 @@ class Fence:
 
 
 def parse_fence(items: list[MissionItem], home: LocalFrame) -> Fence:
-    """The zones of a FENCE list (raises :class:`FenceError` naming the bad item)."""
-    zones: list[Zone] = []
-    seq = 0
-    while seq < len(items):
-        item = items[seq]
-        if item.command in _CIRCLES:
-            if not item.param1 > 0:
-                raise FenceError(MissionResult.INVALID_PARAM1, f"item {seq}: circle radius")
-            zones.append(
-                Zone(_CIRCLES[item.command], center=_ne(item, home), radius_m=float(item.param1))
-            )
-            seq += 1
-        elif item.command in _POLYGONS:
-            count = round(item.param1)
-            group = items[seq : seq + count]
-            if (
-                count < 3
-                or len(group) < count
-                or any((v.command, round(v.param1)) != (item.command, count) for v in group)
-            ):
-                raise FenceError(MissionResult.INVALID_PARAM1, f"item {seq}: polygon vertices")
-            vertices = np.array([_ne(v, home) for v in group])
-            zones.append(Zone(_POLYGONS[item.command], polygon=vertices))
-            seq += count
-        elif item.command == Cmd.NAV_FENCE_RETURN_POINT:
-            seq += 1
-        else:
-            raise FenceError(MissionResult.UNSUPPORTED, f"item {seq}: command {item.command}")
-    return Fence(tuple(zones))
+    """The zones of a FENCE list in the local frame (FenceDecodeError naming a bad item)."""
+    return Fence(tuple(_local(zone, home) for zone in decode_fence(items)))
 
 
 def parse_rally(items: list[MissionItem], home: LocalFrame) -> list[np.ndarray]:
-    """Rally points (NED) of a RALLY list (raises :class:`FenceError` naming the bad item)."""
-    points = []
-    for seq, item in enumerate(items):
-        if item.command != Cmd.NAV_RALLY_POINT:
-            raise FenceError(MissionResult.UNSUPPORTED, f"item {seq}: command {item.command}")
-        north, east = _ne(item, home)
-        points.append(np.array([north, east, 0.0]))
-    return points
+    """Rally points (NED, on the ground) of a RALLY list (FenceDecodeError if bad)."""
+    return [np.array([*_ne(p.lat_deg, p.lon_deg, home), 0.0]) for p in decode_rally(items)]
 
 
-def _ne(item: MissionItem, home: LocalFrame) -> np.ndarray:
-    return np.asarray(home.to_ned(item.x / 1e7, item.y / 1e7)[:2], dtype=float)
+def _local(zone: FenceZone, home: LocalFrame) -> Zone:
+    if zone.center_deg is not None:
+        return Zone(zone.inclusion, center=_ne(*zone.center_deg, home), radius_m=zone.radius_m)
+    vertices = np.array([_ne(lat, lon, home) for lat, lon in zone.vertices_deg])
+    return Zone(zone.inclusion, polygon=vertices)
+
+
+def _ne(lat_deg: float, lon_deg: float, home: LocalFrame) -> np.ndarray:
+    return np.asarray(home.to_ned(lat_deg, lon_deg)[:2], dtype=float)
 
 
 def _in_polygon(point: np.ndarray, vertices: np.ndarray) -> bool:

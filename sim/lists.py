@@ -13,12 +13,12 @@ import math
 import numpy as np
 
 from prreach_gcs.geodesy import LocalFrame
-from prreach_gcs.link import MissionItem
+from prreach_gcs.link import FenceDecodeError, MissionItem
 from sim.commander import Commander
 from sim.constants import MAV_SEVERITY_CRITICAL, MAV_SEVERITY_WARNING, Cmd, MissionResult
 from sim.feasibility import POSITION_FRAMES, RELATIVE_FRAMES, check_mission
 from sim.flight import Navigator, NavItem
-from sim.geofence import FenceError, parse_fence, parse_rally
+from sim.geofence import parse_fence, parse_rally
 from sim.params import ParamStore
 from sim.ports import StatusText
 
@@ -54,10 +54,10 @@ class ListInstaller:
                 self.nav.safe_points = parse_rally(items, self.frame)
             else:
                 return self._install_mission(items)
-        except FenceError as error:
+        except FenceDecodeError as error:
             kind = "Geofence" if mission_type == 1 else "Rally points"
             self.statustext(MAV_SEVERITY_CRITICAL, f"{kind} rejected: {error}")
-            return error.result
+            return MissionResult(error.result)
         log.info("%s of %d items installed", ("fence", "rally")[mission_type - 1], len(items))
         return MissionResult.ACCEPTED
 

@@ -7,6 +7,13 @@ side of the mission, parameter and gain-set protocols.
 from prreach_gcs.link.commands import CommandAck, CommandClient, wait_for
 from prreach_gcs.link.endpoint import MavlinkEndpoint, Message, Transport, message_id
 from prreach_gcs.link.errors import LinkError, LinkTimeoutError, ProtocolError
+from prreach_gcs.link.fence import (
+    FenceDecodeError,
+    FenceZone,
+    RallyPoint,
+    decode_fence,
+    decode_rally,
+)
 from prreach_gcs.link.gains import (
     GAIN_ID_PARAM,
     GAIN_SHAPE,
@@ -32,6 +39,8 @@ __all__ = [
     "Channel",
     "CommandAck",
     "CommandClient",
+    "FenceDecodeError",
+    "FenceZone",
     "GainStatus",
     "GainUploadResult",
     "LinkError",
@@ -46,8 +55,11 @@ __all__ = [
     "ParamClient",
     "ParamType",
     "ProtocolError",
+    "RallyPoint",
     "Transport",
+    "decode_fence",
     "decode_param_value",
+    "decode_rally",
     "encode_param_value",
     "float32",
     "gain_param_name",

@@ -18,6 +18,7 @@ from mavsdk.plugins.telemetry import FlightMode, Telemetry
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.link import (
     CommandClient,
+    FenceDecodeError,
     MissionClient,
     MissionItem,
     MissionType,
@@ -26,7 +27,7 @@ from prreach_gcs.link import (
     ProtocolError,
 )
 from sim.constants import MissionResult
-from sim.geofence import FenceError, parse_fence, parse_rally
+from sim.geofence import parse_fence, parse_rally
 from sim.harness import poll_until as until
 
 HOME = LocalFrame(39.9526, -75.1652, 12.0)
@@ -58,10 +59,10 @@ def test_inside_means_in_some_inclusion_and_in_no_exclusion() -> None:
 
 def test_a_polygon_with_a_wrong_vertex_count_is_refused() -> None:
     square = _square(0, POLY_IN, 50.0)
-    with pytest.raises(FenceError) as refused:
+    with pytest.raises(FenceDecodeError) as refused:
         parse_fence(square[:3], HOME)  # param1 says 4 vertices, 3 came
-    assert refused.value.result is MissionResult.INVALID_PARAM1
-    with pytest.raises(FenceError):
+    assert refused.value.result == MissionResult.INVALID_PARAM1
+    with pytest.raises(FenceDecodeError):
         parse_fence([_fence_item(0, CIRCLE_IN, 0, 0, 0.0)], HOME)  # zero radius
 
 
