@@ -84,7 +84,7 @@ def decode_fence(items: list[MissionItem]) -> list[FenceZone]:
     while seq < len(items):
         item = items[seq]
         if item.command in _CIRCLES:
-            if not item.param1 > 0:
+            if not item.param1 >= 0:  # PX4 takes a zero radius (MAVSDK's "no circle")
                 raise FenceDecodeError(MAV_MISSION_INVALID_PARAM1, f"item {seq}: circle radius")
             inclusion = _CIRCLES[FenceCommand(item.command)]
             zones.append(FenceZone(inclusion, center_deg=_deg(item), radius_m=float(item.param1)))

@@ -38,7 +38,8 @@ def test_polygons_circles_and_the_return_point() -> None:
     [
         ([_item(0, 5002, 39.95, -75.17, 4), _item(1, 5002, 39.96, -75.17, 4)], "polygon"),
         ([_item(0, 5001, 39.95, -75.17, 2), _item(1, 5001, 39.96, -75.17, 2)], "polygon"),
-        ([_item(0, 5003, 39.95, -75.17, 0.0)], "circle radius"),
+        ([_item(0, 5003, 39.95, -75.17, -1.0)], "circle radius"),
+        ([_item(0, 5003, 39.95, -75.17, float("nan"))], "circle radius"),
     ],
 )
 def test_inconsistent_zones_are_invalid_param1(items, reason) -> None:

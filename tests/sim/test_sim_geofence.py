@@ -63,7 +63,7 @@ def test_a_polygon_with_a_wrong_vertex_count_is_refused() -> None:
         parse_fence(square[:3], HOME)  # param1 says 4 vertices, 3 came
     assert refused.value.result == MissionResult.INVALID_PARAM1
     with pytest.raises(FenceDecodeError):
-        parse_fence([_fence_item(0, CIRCLE_IN, 0, 0, 0.0)], HOME)  # zero radius
+        parse_fence([_fence_item(0, CIRCLE_IN, 0, 0, -5.0)], HOME)  # negative radius
 
 
 def test_rally_points_decode_to_the_local_frame() -> None:
