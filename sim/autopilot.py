@@ -127,6 +127,7 @@ class Autopilot:
         )
         self.missions = MissionServer(installer.install, clock=wall_clock)
         self._global_at: tuple[float, tuple[int, int, float]] | None = None
+        self._logged_mode = (self.nav.mode, self.nav.armed)
         self._handlers: dict[str, Handler] = {
             **self.param_server.handlers(),
             "COMMAND_LONG": self._on_command_long,
@@ -216,6 +217,9 @@ class Autopilot:
         self.t_s += DT_S
         self._steps += 1
         self.nav.update(self.t_s)
+        if (self.nav.mode, self.nav.armed) != self._logged_mode:
+            self._logged_mode = (self.nav.mode, self.nav.armed)
+            log.info("mode %s, %s", self.nav.mode.name, "armed" if self.nav.armed else "disarmed")
         flying = self.nav.armed and not self.nav.landed
         self.battery.drain(DT_S, flying=flying, thrust_ratio=self.vehicle.thrust_ratio)
         self.commander.tick(self.t_s)
