@@ -15,6 +15,7 @@ import pytest
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.manual_control import ManualControl
 from mavsdk.plugins.offboard import Offboard, OffboardError, PositionNedYaw, VelocityNedYaw
+from mavsdk.plugins.param import Param
 from mavsdk.plugins.telemetry import FlightMode, Telemetry
 
 from prreach_gcs.link import CommandClient
@@ -132,8 +133,10 @@ def test_mavsdk_position_mode_follows_the_sticks_and_returns_when_they_stop(
     sim, system = vehicle
     gcs = gcs_of(sim)
     telemetry, action, manual = Telemetry(system), Action(system), ManualControl(system)
+    # 2 s of silence (0.5 s of wall time) is a loss: a loaded machine may pause the stream
+    Param(system).set_param_float("COM_RC_LOSS_T", 2.0)
     sticks = [0.0, 0.0, 0.5, 0.0]  # pitch, roll, throttle (0.5 = hold height), yaw
-    stop, thread = _streaming(lambda: manual.set_manual_control_input(*sticks), 0.05)
+    stop, thread = _streaming(lambda: manual.set_manual_control_input(*sticks), 0.02)
     try:
         until(telemetry.health_all_ok, 10.0, "health_all_ok")
         action.arm()
