@@ -19,14 +19,14 @@ from typing import Protocol
 
 import numpy as np
 
-from prreach_gcs.engine.dynamics import N_STATES
+from prreach_gcs.engine.dynamics import N_STATES, Cause
 from sim.constants import Cmd, LandedState, MissionState
 from sim.params import ParamStore
 from sim.vehicle import DT_S, Vehicle
 
 __all__ = ["FlightMode", "Leg", "NavItem", "Navigator", "ReferenceSource"]
 
-_Z, _U, _V, _W = 2, 6, 7, 8
+_Z, _PHI, _THETA, _U, _V, _W = 2, 3, 4, 6, 7, 8
 _GROUND_Z_M = 0.0  # NED down at home altitude (flat ground)
 _BELOW_GROUND_M = 0.5  # landing legs aim below the ground so contact is certain
 _LIFT_OFF_M = 0.2  # a source's reference this far above ground takes the vehicle off
@@ -49,6 +49,10 @@ class ReferenceSource(Protocol):
 
     def advance(self, ref_pos: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
         """The reference position and velocity one step after ``ref_pos``."""
+        ...
+
+    def acceleration(self, ref_pos: np.ndarray) -> np.ndarray:
+        """The reference's NED acceleration at ``ref_pos`` (feed-forward as a tilt)."""
         ...
 
 
@@ -132,6 +136,7 @@ class Navigator:
         self.ref_vel = np.zeros(3)
         self._legs: list[Leg] = []
         self._source: ReferenceSource | None = None
+        self._gravity = vehicle.models[Cause.NONE].params.gravity_m_s2
         self.safe_points: list[np.ndarray] = []  # rally points (NED), RTL's other destinations
         self._cruise_override: float | None = None
         self._landed_at_s: float | None = None
@@ -210,6 +215,10 @@ class Navigator:
         x_ref = np.zeros(N_STATES)
         x_ref[:3] = self.ref_pos
         x_ref[_U : _W + 1] = self.ref_vel
+        if self._source is not None:
+            # the hover model accelerates by tilting: v' = g phi, u' = -g theta
+            accel = self._source.acceleration(self.ref_pos) / self._gravity
+            x_ref[_PHI], x_ref[_THETA] = accel[1], -accel[0]
         self.vehicle.step(x_ref)
         contact_z = _GROUND_Z_M - (_CONTACT_M if self._source is not None else 0.0)
         if self.vehicle.x[_Z] >= contact_z and self._descending():

@@ -45,6 +45,9 @@ class Approach:
     def advance(self, ref_pos: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
         return _toward(ref_pos, self.target, self.limits, dt_s)
 
+    def acceleration(self, ref_pos: np.ndarray) -> np.ndarray:
+        return np.zeros(3)
+
 
 @dataclass(frozen=True)
 class Velocity:
@@ -54,6 +57,9 @@ class Velocity:
 
     def advance(self, ref_pos: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
         return ref_pos + self.velocity * dt_s, self.velocity.copy()
+
+    def acceleration(self, ref_pos: np.ndarray) -> np.ndarray:
+        return np.zeros(3)
 
 
 @dataclass(frozen=True)
@@ -84,6 +90,15 @@ class Orbit:
         angle += sense * self.speed_m_s / self.radius_m * dt_s
         tangent = sense * np.array([-math.sin(angle), math.cos(angle), 0.0])
         return self._point_at(angle), tangent * self.speed_m_s
+
+    def acceleration(self, ref_pos: np.ndarray) -> np.ndarray:
+        """Centripetal, towards the centre, once on the circle."""
+        inward = self.center[:2] - ref_pos[:2]
+        distance = math.hypot(*inward)
+        if abs(distance - self.radius_m) >= _ON_CIRCLE_M:
+            return np.zeros(3)
+        magnitude = self.speed_m_s**2 / self.radius_m
+        return np.array([*(inward / distance * magnitude), 0.0])
 
     def _point_at(self, angle: float) -> np.ndarray:
         return np.array(

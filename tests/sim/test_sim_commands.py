@@ -62,14 +62,14 @@ def test_do_orbit_circles_the_centre_clockwise_at_the_radius(vehicle) -> None:
     def radius() -> float:
         return math.dist(_ned(telemetry)[:2], centre)
 
-    until(lambda: abs(radius() - 8.0) < 1.0 and abs(_ned(telemetry)[2] + 12) < 0.5, 30.0, "circle")
+    until(lambda: abs(radius() - 8.0) < 0.5 and abs(_ned(telemetry)[2] + 12) < 0.5, 30.0, "circle")
     bearings, radii = [], []
     for _ in range(40):
         north, east = _ned(telemetry)[:2] - centre
         bearings.append(math.atan2(east, north))
         radii.append(radius())
         threading.Event().wait(0.05)
-    assert max(abs(r - 8.0) for r in radii) < 1.0  # tracking lags outward, about 0.4 m
+    assert max(abs(r - 8.0) for r in radii) < 0.5  # centripetal feed-forward: ~0.1 m off
     turned = np.unwrap(bearings)
     assert turned[-1] - turned[0] > 0.5  # clockwise from above: bearing grows (2 m/s on 8 m)
 
