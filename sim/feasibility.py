@@ -20,26 +20,16 @@ import numpy as np
 
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.link import MissionItem
-from sim.constants import Cmd, Frame, MissionResult
+from prreach_gcs.link.ids import GLOBAL_FRAMES, HOME_RELATIVE_FRAMES, TERRAIN_FRAMES
+from sim.constants import Cmd, MissionResult
 from sim.geofence import Fence
 from sim.params import ParamStore
 
 __all__ = ["POSITION_FRAMES", "RELATIVE_FRAMES", "Verdict", "check_mission"]
 
-POSITION_FRAMES = {
-    Frame.GLOBAL,
-    Frame.GLOBAL_RELATIVE_ALT,
-    Frame.GLOBAL_INT,
-    Frame.GLOBAL_RELATIVE_ALT_INT,
-    Frame.GLOBAL_TERRAIN_ALT,
-    Frame.GLOBAL_TERRAIN_ALT_INT,
-}
-RELATIVE_FRAMES = {
-    Frame.GLOBAL_RELATIVE_ALT,
-    Frame.GLOBAL_RELATIVE_ALT_INT,
-    Frame.GLOBAL_TERRAIN_ALT,
-    Frame.GLOBAL_TERRAIN_ALT_INT,
-}
+POSITION_FRAMES = GLOBAL_FRAMES
+# The simulated ground is flat at home's altitude: above ground level is above home here.
+RELATIVE_FRAMES = HOME_RELATIVE_FRAMES | TERRAIN_FRAMES
 _NAV_WITH_POSITION = {Cmd.NAV_WAYPOINT, Cmd.NAV_LOITER_TIME, Cmd.NAV_TAKEOFF, Cmd.NAV_LAND}
 _SUPPORTED_NAV = _NAV_WITH_POSITION | {Cmd.NAV_RETURN_TO_LAUNCH}
 _NAV_RANGE = range(16, 100)  # MAV_CMD_NAV_* live below 100; DO_* are skipped if unknown

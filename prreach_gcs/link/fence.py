@@ -9,12 +9,11 @@ zone, plus an optional return point; a rally list holds rally points.  Positions
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import IntEnum
 
+from prreach_gcs.link.ids import Command, MissionResult
 from prreach_gcs.link.mission import MissionItem
 
 __all__ = [
-    "FenceCommand",
     "FenceDecodeError",
     "FenceZone",
     "RallyPoint",
@@ -22,33 +21,18 @@ __all__ = [
     "decode_rally",
 ]
 
-MAV_MISSION_UNSUPPORTED = 3
-MAV_MISSION_INVALID_PARAM1 = 6
-
-
-class FenceCommand(IntEnum):
-    """The MAV_CMD values of fence and rally items."""
-
-    RETURN_POINT = 5000
-    POLYGON_VERTEX_INCLUSION = 5001
-    POLYGON_VERTEX_EXCLUSION = 5002
-    CIRCLE_INCLUSION = 5003
-    CIRCLE_EXCLUSION = 5004
-    RALLY_POINT = 5100
-
-
 _POLYGONS = {
-    FenceCommand.POLYGON_VERTEX_INCLUSION: True,
-    FenceCommand.POLYGON_VERTEX_EXCLUSION: False,
+    Command.NAV_FENCE_POLYGON_VERTEX_INCLUSION: True,
+    Command.NAV_FENCE_POLYGON_VERTEX_EXCLUSION: False,
 }
-_CIRCLES = {FenceCommand.CIRCLE_INCLUSION: True, FenceCommand.CIRCLE_EXCLUSION: False}
+_CIRCLES = {Command.NAV_FENCE_CIRCLE_INCLUSION: True, Command.NAV_FENCE_CIRCLE_EXCLUSION: False}
 
 
 class FenceDecodeError(ValueError):
     """A fence or rally list that does not decode; ``result`` is the MAV_MISSION_RESULT a
     vehicle answers it with."""
 
-    def __init__(self, result: int, reason: str) -> None:
+    def __init__(self, result: MissionResult, reason: str) -> None:
         super().__init__(reason)
         self.result = result
 
@@ -85,8 +69,8 @@ def decode_fence(items: list[MissionItem]) -> list[FenceZone]:
         item = items[seq]
         if item.command in _CIRCLES:
             if not item.param1 >= 0:  # PX4 takes a zero radius (MAVSDK's "no circle")
-                raise FenceDecodeError(MAV_MISSION_INVALID_PARAM1, f"item {seq}: circle radius")
-            inclusion = _CIRCLES[FenceCommand(item.command)]
+                raise FenceDecodeError(MissionResult.INVALID_PARAM1, f"item {seq}: circle radius")
+            inclusion = _CIRCLES[Command(item.command)]
             zones.append(FenceZone(inclusion, center_deg=_deg(item), radius_m=float(item.param1)))
             seq += 1
         elif item.command in _POLYGONS:
@@ -97,14 +81,16 @@ def decode_fence(items: list[MissionItem]) -> list[FenceZone]:
                 or len(group) < count
                 or any((v.command, round(v.param1)) != (item.command, count) for v in group)
             ):
-                raise FenceDecodeError(MAV_MISSION_INVALID_PARAM1, f"item {seq}: polygon vertices")
-            inclusion = _POLYGONS[FenceCommand(item.command)]
+                raise FenceDecodeError(
+                    MissionResult.INVALID_PARAM1, f"item {seq}: polygon vertices"
+                )
+            inclusion = _POLYGONS[Command(item.command)]
             zones.append(FenceZone(inclusion, vertices_deg=tuple(_deg(v) for v in group)))
             seq += count
-        elif item.command == FenceCommand.RETURN_POINT:
+        elif item.command == Command.NAV_FENCE_RETURN_POINT:
             seq += 1
         else:
-            raise FenceDecodeError(MAV_MISSION_UNSUPPORTED, f"item {seq}: command {item.command}")
+            raise FenceDecodeError(MissionResult.UNSUPPORTED, f"item {seq}: command {item.command}")
     return zones
 
 
@@ -112,7 +98,7 @@ def decode_rally(items: list[MissionItem]) -> list[RallyPoint]:
     """The points of a rally list (:class:`FenceDecodeError` naming the first bad item)."""
     points = []
     for seq, item in enumerate(items):
-        if item.command != FenceCommand.RALLY_POINT:
-            raise FenceDecodeError(MAV_MISSION_UNSUPPORTED, f"item {seq}: command {item.command}")
+        if item.command != Command.NAV_RALLY_POINT:
+            raise FenceDecodeError(MissionResult.UNSUPPORTED, f"item {seq}: command {item.command}")
         points.append(RallyPoint(*_deg(item), float(item.z), int(item.frame)))
     return points
