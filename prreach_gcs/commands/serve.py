@@ -2,8 +2,9 @@
 
 Assesses each vehicle's mission on connect and on change, answers PX4 arm authorisation,
 watches telemetry for hazard causes and uploads verified risk-bounded gains; every event goes
-to the database and, one line each, to standard output.  Stops on SIGINT / SIGTERM or after
-``--duration`` seconds.
+to the database and, one line each, to standard output.  The REST API (``--http``) runs in the
+same process; ``--mavlink none`` serves it with no vehicle link.  Stops on SIGINT / SIGTERM or
+after ``--duration`` seconds.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import signal
 import sys
 import threading
 
+from prreach_gcs.api.server import DEFAULT_HTTP, service_api
 from prreach_gcs.maps.errors import MapDataError
 from prreach_gcs.maps.registry import load_map
 from prreach_gcs.service.assessment import AssessmentConfig
@@ -39,7 +41,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--mavlink",
         action="append",
         metavar="URL",
-        help=f"udpin:HOST:PORT or udpout:HOST:PORT, repeatable (default {DEFAULT_URL})",
+        help=f"udpin:HOST:PORT or udpout:HOST:PORT, repeatable (default {DEFAULT_URL}); "
+        "'none' runs the API with no vehicle link",
+    )
+    parser.add_argument(
+        "--http",
+        default=DEFAULT_HTTP,
+        metavar="HOST:PORT",
+        help=f"serve the REST API there (default {DEFAULT_HTTP}); 'none' for no API",
+    )
+    parser.add_argument(
+        "--operator", metavar="ORG", help="assign the vehicles the links discover to ORG"
     )
     parser.add_argument(
         "--db",
@@ -85,13 +97,18 @@ def run(args: argparse.Namespace) -> int:
             response_deadline_s=args.deadline,
         )
         store = create_store(args.db)
-        service = GroundService(
-            args.mavlink or [DEFAULT_URL],
-            store=store,
-            hazard_map=hazard_map,
-            config=config,
-            sysid=args.sysid,
-        )
+        urls = args.mavlink or [DEFAULT_URL]
+        service = None
+        if urls != ["none"]:
+            service = GroundService(
+                urls,
+                store=store,
+                hazard_map=hazard_map,
+                config=config,
+                sysid=args.sysid,
+                operator=args.operator,
+            )
+        http = None if args.http == "none" else service_api(args.http, store, service, args.map)
     except (MapDataError, ValueError, OSError) as error:
         print(f"prreach-gcs serve: error: {error}", file=sys.stderr)
         return 2
@@ -99,11 +116,18 @@ def run(args: argparse.Namespace) -> int:
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
-    service.start()
+    if service is not None:
+        service.start()
     try:
+        if http is not None:
+            http.start()
+            print(f"REST API on {http.url}/api/v1 (docs {http.url}/api/v1/docs)", flush=True)
         _tail_events(store, stop, args.duration)
     finally:
-        service.stop()
+        if http is not None:
+            http.stop()
+        if service is not None:
+            service.stop()
         store.dispose()
     return 0
 

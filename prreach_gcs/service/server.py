@@ -17,6 +17,7 @@ from prreach_gcs.link import LinkRouter, MavlinkEndpoint
 from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.service.vehicle import ServiceConfig, VehicleSession
 from prreach_gcs.store import Store
+from prreach_gcs.store.access import assign_vehicle
 
 __all__ = ["DEFAULT_URL", "SWITCH_INTERVAL_S", "GroundService", "open_endpoint"]
 
@@ -58,8 +59,10 @@ class GroundService:
         sysid: int = 245,
         compid: int = 190,
         workers: int = 2,
+        operator: str | None = None,
     ) -> None:
         self.store, self.map = store, hazard_map
+        self.operator = operator  # the organisation its newly heard vehicles are assigned to
         self.config = config or ServiceConfig()
         self.sysid = sysid
         self.solver_pool = ThreadPoolExecutor(workers, thread_name_prefix="prr-solve")
@@ -98,6 +101,10 @@ class GroundService:
         with self._lock:
             return next((s for s in self.sessions.values() if s.sysid == sysid), None)
 
+    def live_sessions(self) -> list[VehicleSession]:
+        with self._lock:
+            return list(self.sessions.values())
+
     def _discover(self, url: str, router: LinkRouter) -> None:
         channel = router.subscribe()
         while not self._stop.is_set():
@@ -125,3 +132,5 @@ class GroundService:
                 solver_pool=self.solver_pool,
                 config=self.config,
             ).start()
+            if self.operator is not None:
+                assign_vehicle(self.store, self.sessions[key].vehicle_id, self.operator)

@@ -120,6 +120,8 @@ class VehicleSession:
         self.mission_record_id: int | None = None
         self.connected = False
         self.assessing = False
+        self.custom_mode: int | None = None  # PX4's, from the last HEARTBEAT
+        self.arm_threshold = self.config.assessment.threshold  # an operator may change it
         self.kinematics = _Kinematics()
         self._last_heartbeat_s = -np.inf
         self._mission_total: int | None = None
@@ -137,6 +139,17 @@ class VehicleSession:
         self._gain_params = ParamClient(router.subscribe(), sysid)  # the response thread
         self._thread = threading.Thread(target=self._run, name=f"telemetry-{sysid}", daemon=True)
         self.assessed = threading.Event()  # set after each stored assessment (tests, demo)
+
+    @property
+    def armed(self) -> bool:
+        return self._armed
+
+    def position_wgs84(self) -> tuple[float, float, float] | None:
+        """Latitude, longitude (deg) and altitude (m) of the last LOCAL_POSITION_NED."""
+        if self._home_frame is None or self.kinematics.time_s == 0.0:
+            return None
+        lat, lon, alt = self._home_frame.to_wgs84(*self.kinematics.position_ned_m)
+        return float(lat), float(lon), float(alt)
 
     # -- lifecycle ------------------------------------------------------------------------
     def start(self) -> VehicleSession:
@@ -190,6 +203,7 @@ class VehicleSession:
             self._event(EventKind.CONNECTED)
             self._sync.submit(self._safely, self._request_rates)
             self._schedule_sync()
+        self.custom_mode = int(message["custom_mode"])
         armed = bool(message["base_mode"] & MAV_MODE_FLAG_SAFETY_ARMED)
         if armed and not self._armed:
             flight = self.store.start_flight(self.vehicle_id, mission_id=self.mission_record_id)
@@ -234,7 +248,7 @@ class VehicleSession:
             mission_sha256=sha,
             assessed_sha256=None if assessment is None else assessment.mission_sha256,
             risk=None if assessment is None else assessment.risk,
-            threshold=self.config.assessment.threshold,
+            threshold=self.arm_threshold,
             assessment_pending=self.assessing,
         )
         # Persist the decision before the vehicle can act on it: the record leads the deed.
@@ -278,7 +292,12 @@ class VehicleSession:
         if self.home is not None and not self._stop.is_set():
             self._sync.submit(self._safely, self._sync_mission)
 
-    def _sync_mission(self) -> None:
+    def reassess(self) -> None:
+        """Download and assess the current mission again, even if it has not changed."""
+        if not self._stop.is_set():
+            self._sync.submit(self._safely, self._sync_mission, True)
+
+    def _sync_mission(self, force: bool = False) -> None:
         if self.home is None:
             return
         try:
@@ -291,7 +310,7 @@ class VehicleSession:
             self.mission, self.assessment, self.responder = None, None, None
             return
         mission = mission_from_link_items(items, self.home, cruise_speed_m_s=speed)
-        if self.mission is not None and mission.digest() == self.mission.digest():
+        if not force and self.mission is not None and mission.digest() == self.mission.digest():
             return
         self.mission, self.assessing = mission, True
         try:

@@ -1,9 +1,11 @@
 """Persistence (SQLAlchemy 2): SQLite file by default, PostgreSQL by URL."""
 
+from prreach_gcs.store.access import ApiToken, AuditEntry, Role
 from prreach_gcs.store.engine import DEFAULT_URL, make_engine
 from prreach_gcs.store.models import (
     Assessment,
     AssessmentRisk,
+    AssessmentStatus,
     Event,
     EventKind,
     Flight,
@@ -18,8 +20,11 @@ from prreach_gcs.store.store import NotFoundError, RiskRow, Store, create_store
 
 __all__ = [
     "DEFAULT_URL",
+    "ApiToken",
     "Assessment",
     "AssessmentRisk",
+    "AssessmentStatus",
+    "AuditEntry",
     "Event",
     "EventKind",
     "Flight",
@@ -29,6 +34,7 @@ __all__ = [
     "MissionRecord",
     "NotFoundError",
     "RiskRow",
+    "Role",
     "Store",
     "Vehicle",
     "Verdict",

@@ -30,6 +30,7 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 __all__ = [
     "Assessment",
     "AssessmentRisk",
+    "AssessmentStatus",
     "Base",
     "Event",
     "EventKind",
@@ -93,6 +94,13 @@ class Verdict(StrEnum):
     REJECT = "reject"
 
 
+class AssessmentStatus(StrEnum):
+    QUEUED = "queued"  # submitted through the API, waiting for a worker
+    RUNNING = "running"
+    DONE = "done"  # the figures below are set
+    FAILED = "failed"  # ``error`` says why
+
+
 class GainOrigin(StrEnum):
     BASELINE = "baseline"  # the nominal LQR
     OFFLINE = "offline"  # PRR-offline, before flight
@@ -107,7 +115,7 @@ class GainStatus(StrEnum):
     FAILED = "failed"  # transfer failed; the vehicle kept its previous set
 
 
-def _enum(kind: type[StrEnum]) -> Enum:
+def enum_column(kind: type[StrEnum]) -> Enum:
     # Stored as the lower-case value in a VARCHAR so new kinds need no ALTER TYPE.
     return Enum(
         kind,
@@ -139,6 +147,7 @@ class Vehicle(Base):
     system_id: Mapped[int] = mapped_column(Integer)
     component_id: Mapped[int] = mapped_column(Integer, default=1)
     name: Mapped[str | None] = mapped_column(String(200))
+    operator: Mapped[str | None] = mapped_column(String(200), index=True)  # its organisation
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utc_now)
     last_seen_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utc_now)
 
@@ -157,20 +166,28 @@ class MissionRecord(Base):
 
 
 class Assessment(Base):
-    """One risk assessment of a mission (the whole JSON, plus queryable headline figures)."""
+    """One risk assessment of a mission (the whole JSON, plus queryable headline figures).
+
+    The figures are ``None`` until ``status`` is ``done`` (an API submission is stored queued).
+    """
 
     __tablename__ = "assessments"
 
     id: Mapped[int] = mapped_column(primary_key=True)
     mission_id: Mapped[int] = mapped_column(ForeignKey("missions.id"), index=True)
     vehicle_id: Mapped[int | None] = mapped_column(ForeignKey("vehicles.id"), index=True)
+    operator: Mapped[str | None] = mapped_column(String(200), index=True)  # who submitted it
+    status: Mapped[AssessmentStatus] = mapped_column(
+        enum_column(AssessmentStatus), default=AssessmentStatus.DONE
+    )
+    error: Mapped[str | None] = mapped_column(Text)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utc_now)
-    risk: Mapped[float] = mapped_column(Float)
-    success_probability: Mapped[float] = mapped_column(Float)
+    risk: Mapped[float | None] = mapped_column(Float)
+    success_probability: Mapped[float | None] = mapped_column(Float)
     threshold: Mapped[float] = mapped_column(Float)
-    verdict: Mapped[Verdict] = mapped_column(_enum(Verdict))
-    engine_version: Mapped[str] = mapped_column(String(64))
-    result: Mapped[dict[str, Any]] = mapped_column(JSONType)
+    verdict: Mapped[Verdict | None] = mapped_column(enum_column(Verdict))
+    engine_version: Mapped[str | None] = mapped_column(String(64))
+    result: Mapped[dict[str, Any] | None] = mapped_column(JSONType)
     risks: Mapped[list[AssessmentRisk]] = relationship(
         back_populates="assessment",
         cascade="all, delete-orphan",
@@ -212,10 +229,10 @@ class GainSet(Base):
 
     id: Mapped[int] = mapped_column(primary_key=True)
     matrix: Mapped[list[list[float]]] = mapped_column(JSONType)
-    origin: Mapped[GainOrigin] = mapped_column(_enum(GainOrigin))
+    origin: Mapped[GainOrigin] = mapped_column(enum_column(GainOrigin))
     cause: Mapped[str] = mapped_column(String(32))
     outcome: Mapped[str | None] = mapped_column(String(32))
-    status: Mapped[GainStatus] = mapped_column(_enum(GainStatus), default=GainStatus.COMPUTED)
+    status: Mapped[GainStatus] = mapped_column(enum_column(GainStatus), default=GainStatus.COMPUTED)
     gain_id: Mapped[int | None] = mapped_column(Integer)  # PRR_GAIN_ID on the vehicle
     risk: Mapped[float | None] = mapped_column(Float)
     assessment_id: Mapped[int | None] = mapped_column(ForeignKey("assessments.id"), index=True)
@@ -232,7 +249,7 @@ class Event(Base):
     __tablename__ = "events"
 
     id: Mapped[int] = mapped_column(primary_key=True)
-    kind: Mapped[EventKind] = mapped_column(_enum(EventKind), index=True)
+    kind: Mapped[EventKind] = mapped_column(enum_column(EventKind), index=True)
     vehicle_id: Mapped[int | None] = mapped_column(ForeignKey("vehicles.id"), index=True)
     flight_id: Mapped[int | None] = mapped_column(ForeignKey("flights.id"), index=True)
     monotonic_s: Mapped[float] = mapped_column(Float)

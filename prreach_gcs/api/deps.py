@@ -1,0 +1,112 @@
+"""Per-request dependencies: the store, the live fleet, the settings and the caller.
+
+Everything comes from ``request.app.state`` (set by :func:`~prreach_gcs.api.app.create_app`),
+so two apps in one process never share a database or a fleet.  The token is looked up on every
+request, so a revocation or an expiry applies to the very next request.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Annotated
+
+from fastapi import Depends, Request
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+
+from prreach_gcs.api.problems import ProblemError
+from prreach_gcs.api.settings import ApiSettings
+from prreach_gcs.service.fleet import Fleet
+from prreach_gcs.store import ApiToken, Role, Store
+from prreach_gcs.store.access import authenticate
+from prreach_gcs.store.queries import Scope
+
+__all__ = [
+    "AdminCaller",
+    "AuditReader",
+    "Caller",
+    "FleetDep",
+    "OperatorCaller",
+    "Reader",
+    "SettingsDep",
+    "StoreDep",
+]
+
+
+def get_store(request: Request) -> Store:
+    return request.app.state.store
+
+
+def get_settings(request: Request) -> ApiSettings:
+    return request.app.state.settings
+
+
+def get_fleet(request: Request) -> Fleet | None:
+    return request.app.state.fleet
+
+
+StoreDep = Annotated[Store, Depends(get_store)]
+SettingsDep = Annotated[ApiSettings, Depends(get_settings)]
+FleetDep = Annotated[Fleet | None, Depends(get_fleet)]
+
+bearer = HTTPBearer(
+    auto_error=False,
+    description="A token from `prreach-gcs token create`, sent as `Authorization: Bearer TOKEN`.",
+)
+
+
+@dataclass(frozen=True)
+class Caller:
+    """Who is calling: their token's record (never its value)."""
+
+    token: ApiToken
+
+    @property
+    def role(self) -> Role:
+        return self.token.role
+
+    @property
+    def scope(self) -> Scope:
+        """An operator sees its own organisation; regulators and admins see everything."""
+        return Scope(self.token.operator if self.role is Role.OPERATOR else None)
+
+
+def unauthorised(detail: str, error: str | None = None) -> ProblemError:
+    challenge = "Bearer" if error is None else f'Bearer error="{error}"'
+    return ProblemError(401, detail, headers={"WWW-Authenticate": challenge})
+
+
+def current_caller(
+    request: Request,
+    store: StoreDep,
+    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
+) -> Caller:
+    if credentials is None:
+        raise unauthorised("this needs a bearer token (Authorization: Bearer TOKEN)")
+    token = authenticate(store, credentials.credentials)
+    if token is None:
+        raise unauthorised("the token is unknown, expired or revoked", "invalid_token")
+    caller = Caller(token)
+    request.state.caller = caller  # for the audit log
+    return caller
+
+
+Reader = Annotated[Caller, Depends(current_caller)]
+
+
+def _require(*roles: Role) -> Callable[[Caller], Caller]:
+    allowed = ", ".join(role.value for role in roles)
+
+    def check(caller: Reader) -> Caller:
+        if caller.role not in roles:
+            raise ProblemError(
+                403, f"a {caller.role.value} token may not do this (needs {allowed})"
+            )
+        return caller
+
+    return check
+
+
+OperatorCaller = Annotated[Caller, Depends(_require(Role.OPERATOR))]
+AdminCaller = Annotated[Caller, Depends(_require(Role.ADMIN))]
+AuditReader = Annotated[Caller, Depends(_require(Role.REGULATOR, Role.ADMIN))]

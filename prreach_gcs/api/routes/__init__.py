@@ -1,0 +1,11 @@
+"""Every router of ``/api/v1``, in one place."""
+
+from fastapi import APIRouter
+
+from prreach_gcs.api.routes import assessments, audit, events, flights, gain_sets, vehicles
+
+__all__ = ["api_router"]
+
+api_router = APIRouter()
+for module in (assessments, vehicles, events, flights, gain_sets, audit):
+    api_router.include_router(module.router)

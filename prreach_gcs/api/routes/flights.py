@@ -1,0 +1,41 @@
+"""``/flights``: armed-to-disarmed flights of the vehicles."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+
+from prreach_gcs.api.deps import Reader, StoreDep
+from prreach_gcs.api.paging import PagingDep, TimesDep, page_of
+from prreach_gcs.api.schemas import FlightPublic, Page
+from prreach_gcs.api.views import flight_view
+from prreach_gcs.store import Flight
+from prreach_gcs.store.queries import find, list_page
+
+router = APIRouter(prefix="/flights", tags=["flights"])
+
+
+@router.get("", summary="Flights, newest first")
+def list_flights(
+    caller: Reader,
+    store: StoreDep,
+    paging: PagingDep,
+    times: TimesDep,
+    vehicle_id: int | None = None,
+    operator: str | None = None,
+) -> Page[FlightPublic]:
+    page = list_page(
+        store,
+        Flight,
+        caller.scope,
+        limit=paging.limit,
+        before_id=paging.before_id,
+        times=times,
+        vehicle_id=vehicle_id,
+        operator=operator,
+    )
+    return page_of(page, flight_view)
+
+
+@router.get("/{flight_id}", summary="A flight")
+def get_flight(flight_id: int, caller: Reader, store: StoreDep) -> FlightPublic:
+    return flight_view(find(store, Flight, flight_id, caller.scope))

@@ -1,0 +1,46 @@
+"""``/gain-sets``: gain matrices (baseline, PRR-offline, PRR-online), their verification and
+upload outcome."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+
+from prreach_gcs.api.deps import Reader, StoreDep
+from prreach_gcs.api.paging import PagingDep, TimesDep, page_of
+from prreach_gcs.api.schemas import GainSetDetail, GainSetSummary, Page
+from prreach_gcs.api.views import gain_set_detail, gain_set_summary
+from prreach_gcs.store import GainSet
+from prreach_gcs.store.queries import find, list_page
+
+router = APIRouter(prefix="/gain-sets", tags=["gain sets"])
+
+
+@router.get("", summary="Gain sets, newest first (without their matrices)")
+def list_gain_sets(
+    caller: Reader,
+    store: StoreDep,
+    paging: PagingDep,
+    times: TimesDep,
+    vehicle_id: int | None = None,
+    flight_id: int | None = None,
+    assessment_id: int | None = None,
+    operator: str | None = None,
+) -> Page[GainSetSummary]:
+    page = list_page(
+        store,
+        GainSet,
+        caller.scope,
+        limit=paging.limit,
+        before_id=paging.before_id,
+        times=times,
+        vehicle_id=vehicle_id,
+        flight_id=flight_id,
+        assessment_id=assessment_id,
+        operator=operator,
+    )
+    return page_of(page, gain_set_summary)
+
+
+@router.get("/{gain_set_id}", summary="A gain set with its 4 x 12 matrix")
+def get_gain_set(gain_set_id: int, caller: Reader, store: StoreDep) -> GainSetDetail:
+    return gain_set_detail(find(store, GainSet, gain_set_id, caller.scope))

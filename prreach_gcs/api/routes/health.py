@@ -1,0 +1,28 @@
+"""``/healthz`` (the process answers) and ``/readyz`` (the database answers); no token."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+from sqlalchemy import text
+from sqlalchemy.exc import SQLAlchemyError
+
+from prreach_gcs.api.deps import StoreDep
+from prreach_gcs.api.problems import ProblemError
+from prreach_gcs.api.schemas import Health
+
+router = APIRouter(tags=["health"])
+
+
+@router.get("/healthz", summary="The process is up")
+async def healthz() -> Health:
+    return Health(status="ok")
+
+
+@router.get("/readyz", summary="The database answers", responses={503: {"description": "not"}})
+def readyz(store: StoreDep) -> Health:
+    try:
+        with store.engine.connect() as connection:
+            connection.execute(text("SELECT 1"))
+    except SQLAlchemyError as error:
+        raise ProblemError(503, f"database unavailable: {type(error).__name__}") from error
+    return Health(status="ok")

@@ -1,0 +1,119 @@
+"""``/vehicles``: the fleet, each vehicle's live state, its events and the operator controls."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Query, Request
+
+from prreach_gcs.api.deps import AdminCaller, FleetDep, OperatorCaller, Reader, StoreDep
+from prreach_gcs.api.paging import PagingDep, TimesDep, page_of
+from prreach_gcs.api.problems import ProblemError
+from prreach_gcs.api.schemas import (
+    ArmThreshold,
+    EventPublic,
+    Page,
+    VehicleOwner,
+    VehiclePublic,
+)
+from prreach_gcs.api.views import event_view, vehicle_view
+from prreach_gcs.store import Event, EventKind, Vehicle
+from prreach_gcs.store.access import assign_vehicle
+from prreach_gcs.store.queries import find, list_page
+
+router = APIRouter(prefix="/vehicles", tags=["vehicles"])
+
+
+@router.get("", summary="List vehicles")
+def list_vehicles(
+    caller: Reader,
+    store: StoreDep,
+    fleet: FleetDep,
+    paging: PagingDep,
+    operator: Annotated[str | None, Query(description="only this organisation's")] = None,
+) -> Page[VehiclePublic]:
+    page = list_page(
+        store,
+        Vehicle,
+        caller.scope,
+        limit=paging.limit,
+        before_id=paging.before_id,
+        operator=operator,
+    )
+    return page_of(page, lambda vehicle: vehicle_view(vehicle, store, fleet))
+
+
+@router.get("/{vehicle_id}", summary="A vehicle and its live state")
+def get_vehicle(vehicle_id: int, caller: Reader, store: StoreDep, fleet: FleetDep) -> VehiclePublic:
+    return vehicle_view(find(store, Vehicle, vehicle_id, caller.scope), store, fleet)
+
+
+@router.get("/{vehicle_id}/events", summary="A vehicle's events, newest first")
+def vehicle_events(
+    vehicle_id: int,
+    caller: Reader,
+    store: StoreDep,
+    paging: PagingDep,
+    times: TimesDep,
+    kind: Annotated[list[EventKind] | None, Query(description="only these kinds")] = None,
+    flight_id: int | None = None,
+) -> Page[EventPublic]:
+    find(store, Vehicle, vehicle_id, caller.scope)
+    page = list_page(
+        store,
+        Event,
+        caller.scope,
+        limit=paging.limit,
+        before_id=paging.before_id,
+        times=times,
+        vehicle_id=vehicle_id,
+        flight_id=flight_id,
+        kinds=kind,
+    )
+    return page_of(page, event_view)
+
+
+def _not_linked(vehicle_id: int) -> ProblemError:
+    return ProblemError(409, f"vehicle {vehicle_id} has no link to this service (is it connected?)")
+
+
+@router.put("/{vehicle_id}/arm-threshold", summary="Set the risk above which arming is denied")
+def set_arm_threshold(
+    vehicle_id: int,
+    body: ArmThreshold,
+    caller: OperatorCaller,
+    store: StoreDep,
+    fleet: FleetDep,
+) -> VehiclePublic:
+    vehicle = find(store, Vehicle, vehicle_id, caller.scope)
+    if fleet is None or not fleet.set_arm_threshold(vehicle_id, body.threshold):
+        raise _not_linked(vehicle_id)
+    return vehicle_view(vehicle, store, fleet)
+
+
+@router.post(
+    "/{vehicle_id}/reassess",
+    status_code=202,
+    summary="Assess the vehicle's current mission again",
+)
+def reassess(
+    vehicle_id: int, caller: OperatorCaller, store: StoreDep, fleet: FleetDep
+) -> VehiclePublic:
+    vehicle = find(store, Vehicle, vehicle_id, caller.scope)
+    if fleet is None or not fleet.reassess(vehicle_id):
+        raise _not_linked(vehicle_id)
+    return vehicle_view(vehicle, store, fleet)
+
+
+@router.put("/{vehicle_id}/operator", summary="Assign the vehicle to an organisation (admin)")
+def set_owner(
+    vehicle_id: int,
+    body: VehicleOwner,
+    caller: AdminCaller,
+    store: StoreDep,
+    fleet: FleetDep,
+    request: Request,
+) -> VehiclePublic:
+    find(store, Vehicle, vehicle_id, caller.scope)
+    request.state.audit = {"operator": body.operator}
+    return vehicle_view(assign_vehicle(store, vehicle_id, body.operator), store, fleet)

@@ -1,0 +1,91 @@
+"""Uvicorn in a thread of the service process, beside the MAVLink links."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable, Sequence
+
+import uvicorn
+from fastapi import FastAPI
+
+from prreach_gcs.api.app import create_app
+from prreach_gcs.api.settings import ApiSettings
+from prreach_gcs.service.fleet import GroundFleet
+from prreach_gcs.service.server import GroundService
+from prreach_gcs.store import Store
+
+__all__ = ["DEFAULT_HTTP", "ApiServer", "parse_address", "service_api"]
+
+DEFAULT_HTTP = "127.0.0.1:8000"
+
+
+def parse_address(text: str) -> tuple[str, int]:
+    """``HOST:PORT`` (``[::1]:8000`` for IPv6) as ``(host, port)``; port 0 picks a free one."""
+    host, _, port = text.rpartition(":")
+    host = host.strip("[]")
+    if not host or not port.isdigit() or int(port) > 65535:
+        raise ValueError(f"HTTP address {text!r}: expected HOST:PORT, e.g. {DEFAULT_HTTP}")
+    return host, int(port)
+
+
+class ApiServer:
+    """Serve ``app`` on ``host:port`` from a daemon thread; :meth:`stop` ends it."""
+
+    def __init__(
+        self,
+        app: FastAPI,
+        host: str,
+        port: int,
+        *,
+        access_log: bool = False,
+        on_stop: Sequence[Callable[[], None]] = (),
+    ) -> None:
+        config = uvicorn.Config(
+            app,
+            host=host,
+            port=port,
+            log_level="info",
+            access_log=access_log,
+            lifespan="off",
+            timeout_graceful_shutdown=2,
+        )
+        self._server = uvicorn.Server(config)
+        self._thread = threading.Thread(target=self._server.run, name="http", daemon=True)
+        self.host, self._on_stop = host, on_stop
+
+    def start(self, timeout_s: float = 15.0) -> ApiServer:
+        self._thread.start()
+        deadline = time.monotonic() + timeout_s
+        while not self._server.started:
+            if not self._thread.is_alive() or time.monotonic() > deadline:
+                raise OSError(f"the HTTP server did not start on {self.host}")
+            time.sleep(0.01)
+        return self
+
+    @property
+    def port(self) -> int:
+        """The bound port (the free one chosen when asked for port 0)."""
+        return int(self._server.servers[0].sockets[0].getsockname()[1])
+
+    @property
+    def url(self) -> str:
+        host = f"[{self.host}]" if ":" in self.host else self.host
+        return f"http://{host}:{self.port}"
+
+    def stop(self) -> None:
+        self._server.should_exit = True
+        self._thread.join(timeout=10.0)
+        for close in self._on_stop:
+            close()
+
+
+def service_api(
+    address: str, store: Store, service: GroundService | None, map_name: str
+) -> ApiServer:
+    """The API of ``serve``: over ``store``, with ``service``'s vehicles live when it runs."""
+    host, port = parse_address(address)
+    settings = ApiSettings(default_map=map_name)
+    fleet = None if service is None else GroundFleet(service)
+    app = create_app(settings, store=store, fleet=fleet)
+    return ApiServer(app, host, port)

@@ -1,0 +1,181 @@
+"""Store records as API schemas (one function per resource, with its links)."""
+
+from __future__ import annotations
+
+from prreach_gcs.api.schemas import (
+    API_PREFIX,
+    AssessmentDetail,
+    AssessmentSummary,
+    EventPublic,
+    FlightPublic,
+    GainSetDetail,
+    GainSetSummary,
+    Position,
+    RiskRowPublic,
+    RiskToGo,
+    VehicleLive,
+    VehiclePublic,
+)
+from prreach_gcs.service.fleet import Fleet
+from prreach_gcs.store import Assessment, Event, EventKind, Flight, GainSet, Store, Vehicle, queries
+
+__all__ = [
+    "assessment_detail",
+    "assessment_summary",
+    "event_view",
+    "flight_view",
+    "gain_set_detail",
+    "gain_set_summary",
+    "vehicle_view",
+]
+
+
+def vehicle_view(vehicle: Vehicle, store: Store, fleet: Fleet | None) -> VehiclePublic:
+    base = f"{API_PREFIX}/vehicles/{vehicle.id}"
+    state = None if fleet is None else fleet.live(vehicle.id)
+    live = None
+    if state is not None:
+        position = (
+            None
+            if state.position_wgs84 is None
+            else Position(
+                latitude_deg=state.position_wgs84[0],
+                longitude_deg=state.position_wgs84[1],
+                altitude_m=state.position_wgs84[2],
+            )
+        )
+        live = VehicleLive(
+            connected=state.connected,
+            armed=state.armed,
+            mode=state.mode,
+            position=position,
+            hazards=list(state.hazards),
+            arm_threshold=state.arm_threshold,
+            assessing=state.assessing,
+        )
+    active = queries.active_gain_set(store, vehicle.id)
+    risk_event = queries.latest_event(store, vehicle.id, EventKind.RISK_TO_GO)
+    return VehiclePublic(
+        id=vehicle.id,
+        key=vehicle.key,
+        system_id=vehicle.system_id,
+        component_id=vehicle.component_id,
+        name=vehicle.name,
+        operator=vehicle.operator,
+        created_at=vehicle.created_at,
+        last_seen_at=vehicle.last_seen_at,
+        live=live,
+        active_gain_set=None if active is None else gain_set_summary(active),
+        risk_to_go=None if risk_event is None else _risk_to_go(risk_event),
+        links={
+            "self": base,
+            "events": f"{base}/events",
+            "flights": f"{API_PREFIX}/flights?vehicle_id={vehicle.id}",
+            "assessments": f"{API_PREFIX}/assessments?vehicle_id={vehicle.id}",
+            "gain_sets": f"{API_PREFIX}/gain-sets?vehicle_id={vehicle.id}",
+        },
+    )
+
+
+def _risk_to_go(event: Event) -> RiskToGo:
+    details = event.details
+    return RiskToGo(
+        event_id=event.id,
+        wall_time=event.wall_time,
+        cause=details.get("cause"),
+        mission_time_s=details.get("mission_time_s"),
+        before=details.get("before"),
+        after=details.get("after"),
+    )
+
+
+def event_view(event: Event) -> EventPublic:
+    return EventPublic(
+        id=event.id,
+        kind=event.kind.value,
+        vehicle_id=event.vehicle_id,
+        flight_id=event.flight_id,
+        wall_time=event.wall_time,
+        monotonic_s=event.monotonic_s,
+        details=event.details,
+    )
+
+
+def flight_view(flight: Flight) -> FlightPublic:
+    return FlightPublic(
+        id=flight.id,
+        vehicle_id=flight.vehicle_id,
+        mission_id=flight.mission_id,
+        started_at=flight.started_at,
+        ended_at=flight.ended_at,
+        links={
+            "self": f"{API_PREFIX}/flights/{flight.id}",
+            "vehicle": f"{API_PREFIX}/vehicles/{flight.vehicle_id}",
+            "events": f"{API_PREFIX}/vehicles/{flight.vehicle_id}/events?flight_id={flight.id}",
+            "gain_sets": f"{API_PREFIX}/gain-sets?flight_id={flight.id}",
+        },
+    )
+
+
+def gain_set_summary(gain_set: GainSet) -> GainSetSummary:
+    return GainSetSummary.model_validate(_gain_set_fields(gain_set))
+
+
+def gain_set_detail(gain_set: GainSet) -> GainSetDetail:
+    return GainSetDetail.model_validate({**_gain_set_fields(gain_set), "matrix": gain_set.matrix})
+
+
+def _gain_set_fields(gain_set: GainSet) -> dict[str, object]:
+    return {
+        "id": gain_set.id,
+        "origin": gain_set.origin.value,
+        "cause": gain_set.cause,
+        "outcome": gain_set.outcome,
+        "status": gain_set.status.value,
+        "gain_id": gain_set.gain_id,
+        "risk": gain_set.risk,
+        "assessment_id": gain_set.assessment_id,
+        "vehicle_id": gain_set.vehicle_id,
+        "flight_id": gain_set.flight_id,
+        "verification": gain_set.details,
+        "created_at": gain_set.created_at,
+        "updated_at": gain_set.updated_at,
+    }
+
+
+def assessment_summary(assessment: Assessment) -> AssessmentSummary:
+    return AssessmentSummary.model_validate(_assessment_fields(assessment))
+
+
+def assessment_detail(assessment: Assessment, store: Store) -> AssessmentDetail:
+    gain_sets = store.gain_sets(assessment_id=assessment.id)
+    return AssessmentDetail.model_validate(
+        {
+            **_assessment_fields(assessment),
+            "error": assessment.error,
+            "engine_version": assessment.engine_version,
+            "risks": [
+                RiskRowPublic(leg=r.leg, cause=r.cause, outcome=r.outcome, risk=r.risk)
+                for r in assessment.risks
+            ],
+            "gain_sets": [gain_set_summary(g) for g in gain_sets],
+            "result": assessment.result,
+        }
+    )
+
+
+def _assessment_fields(assessment: Assessment) -> dict[str, object]:
+    base = f"{API_PREFIX}/assessments/{assessment.id}"
+    return {
+        "id": assessment.id,
+        "status": assessment.status.value,
+        "mission_id": assessment.mission_id,
+        "vehicle_id": assessment.vehicle_id,
+        "operator": assessment.operator,
+        "created_at": assessment.created_at,
+        "verdict": None if assessment.verdict is None else assessment.verdict.value,
+        "risk": assessment.risk,
+        "threshold": assessment.threshold,
+        "success_probability": assessment.success_probability,
+        "links": {"self": base, "geometry": f"{base}/geometry", "plot": f"{base}/plot.png"},
+    }

@@ -1,0 +1,206 @@
+"""Read queries for the API: one organisation's view (or everyone's), filtered and paged.
+
+A :class:`Scope` is who is asking: ``Scope(operator="acme")`` sees only the records of acme's
+vehicles and acme's submissions; ``Scope()`` sees everything (regulators, admins).  Records
+outside the scope are indistinguishable from missing ones (:class:`NotFoundError`).  Lists are
+newest first and paged by keyset: ``before_id`` is the last id of the previous page.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import datetime
+from typing import Any, Generic, TypeVar
+
+from sqlalchemy import ColumnElement, Select, or_, select
+
+from prreach_gcs.store.models import (
+    Assessment,
+    AssessmentStatus,
+    Base,
+    Event,
+    EventKind,
+    Flight,
+    GainSet,
+    GainStatus,
+    Vehicle,
+    Verdict,
+)
+from prreach_gcs.store.store import NotFoundError, Store
+
+__all__ = [
+    "Page",
+    "Scope",
+    "TimeRange",
+    "active_gain_set",
+    "find",
+    "latest_event",
+    "latest_event_id",
+    "list_page",
+    "scoped",
+    "tail_events",
+]
+
+Row = TypeVar("Row", bound=Base)
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class Scope:
+    """Whose records a caller may see: one organisation's, or (``operator=None``) all."""
+
+    operator: str | None = None
+
+
+@dataclass(frozen=True)
+class TimeRange:
+    since: datetime | None = None
+    until: datetime | None = None
+
+
+@dataclass(frozen=True)
+class Page(Generic[T]):
+    items: list[T]
+    next_before_id: int | None  # pass as ``before_id`` for the next page; None at the end
+
+
+def _org_vehicles(operator: str) -> Select[tuple[int]]:
+    return select(Vehicle.id).where(Vehicle.operator == operator)
+
+
+def _visible(model: type[Base], operator: str) -> ColumnElement[bool]:
+    """The condition that a row of ``model`` belongs to organisation ``operator``."""
+    if model is Vehicle:
+        return Vehicle.operator == operator
+    if model is Assessment:
+        return or_(
+            Assessment.operator == operator, Assessment.vehicle_id.in_(_org_vehicles(operator))
+        )
+    if model is GainSet:
+        own_assessments = select(Assessment.id).where(_visible(Assessment, operator))
+        return or_(
+            GainSet.vehicle_id.in_(_org_vehicles(operator)),
+            GainSet.assessment_id.in_(own_assessments),
+        )
+    if model in (Event, Flight):
+        return model.vehicle_id.in_(_org_vehicles(operator))  # type: ignore[attr-defined]
+    raise TypeError(f"no organisation rule for {model.__name__}")
+
+
+def scoped(query: Select[Any], model: type[Base], scope: Scope) -> Select[Any]:
+    return query if scope.operator is None else query.where(_visible(model, scope.operator))
+
+
+_TIME_COLUMN = {
+    Vehicle: Vehicle.created_at,
+    Assessment: Assessment.created_at,
+    Event: Event.wall_time,
+    Flight: Flight.started_at,
+    GainSet: GainSet.created_at,
+}
+
+
+def find(store: Store, model: type[Row], row_id: int, scope: Scope) -> Row:
+    """Row ``row_id`` of ``model`` if ``scope`` may see it, else :class:`NotFoundError`."""
+    query = scoped(select(model).where(model.id == row_id), model, scope)  # type: ignore[attr-defined]
+    with store.session() as session:
+        row = session.scalars(query).one_or_none()
+    if row is None:
+        raise NotFoundError(f"no {model.__tablename__.rstrip('s').replace('_', ' ')} {row_id}")
+    return row
+
+
+def list_page(
+    store: Store,
+    model: type[Row],
+    scope: Scope,
+    *,
+    limit: int,
+    before_id: int | None = None,
+    times: TimeRange = TimeRange(),
+    operator: str | None = None,
+    vehicle_id: int | None = None,
+    flight_id: int | None = None,
+    assessment_id: int | None = None,
+    verdict: Verdict | None = None,
+    status: AssessmentStatus | None = None,
+    kinds: Sequence[EventKind] | None = None,
+) -> Page[Row]:
+    """One page of ``model``'s rows that ``scope`` may see, with the filters that apply to it."""
+    table_id = model.id  # type: ignore[attr-defined]
+    query = scoped(select(model), model, scope).order_by(table_id.desc()).limit(limit + 1)
+    if before_id is not None:
+        query = query.where(table_id < before_id)
+    column = _TIME_COLUMN[model]
+    if times.since is not None:
+        query = query.where(column >= times.since)
+    if times.until is not None:
+        query = query.where(column < times.until)
+    query = _filters(query, model, operator, vehicle_id, flight_id, assessment_id)
+    if verdict is not None:
+        query = query.where(Assessment.verdict == verdict)
+    if status is not None:
+        query = query.where(Assessment.status == status)
+    if kinds:
+        query = query.where(Event.kind.in_(list(kinds)))
+    with store.session() as session:
+        rows = list(session.scalars(query))
+    more = len(rows) > limit
+    rows = rows[:limit]
+    return Page(rows, rows[-1].id if more else None)  # type: ignore[attr-defined]
+
+
+def _filters(
+    query: Select[Any],
+    model: type[Base],
+    operator: str | None,
+    vehicle_id: int | None,
+    flight_id: int | None,
+    assessment_id: int | None,
+) -> Select[Any]:
+    if operator is not None:
+        query = query.where(_visible(model, operator))
+    for name, value in (
+        ("vehicle_id", vehicle_id),
+        ("flight_id", flight_id),
+        ("assessment_id", assessment_id),
+    ):
+        if value is not None:
+            query = query.where(getattr(model, name) == value)
+    return query
+
+
+def tail_events(store: Store, scope: Scope, *, after_id: int, limit: int = 200) -> list[Event]:
+    """Events newer than ``after_id`` that ``scope`` may see, oldest first (a live feed)."""
+    query = scoped(select(Event), Event, scope).where(Event.id > after_id)
+    with store.session() as session:
+        return list(session.scalars(query.order_by(Event.id).limit(limit)))
+
+
+def latest_event_id(store: Store) -> int:
+    with store.session() as session:
+        return session.scalars(select(Event.id).order_by(Event.id.desc()).limit(1)).first() or 0
+
+
+def latest_event(store: Store, vehicle_id: int, kind: EventKind) -> Event | None:
+    query = (
+        select(Event)
+        .where(Event.vehicle_id == vehicle_id, Event.kind == kind)
+        .order_by(Event.id.desc())
+        .limit(1)
+    )
+    with store.session() as session:
+        return session.scalars(query).first()
+
+
+def active_gain_set(store: Store, vehicle_id: int) -> GainSet | None:
+    """The gain set last verified on the vehicle."""
+    query = (
+        select(GainSet)
+        .where(GainSet.vehicle_id == vehicle_id, GainSet.status == GainStatus.VERIFIED)
+        .order_by(GainSet.updated_at.desc(), GainSet.id.desc())
+        .limit(1)
+    )
+    with store.session() as session:
+        return session.scalars(query).first()
