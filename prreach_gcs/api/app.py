@@ -22,6 +22,7 @@ from prreach_gcs.api.routes import api_router, health
 from prreach_gcs.api.schemas import API_PREFIX, ProblemDetails
 from prreach_gcs.api.settings import ApiSettings
 from prreach_gcs.service.fleet import Fleet
+from prreach_gcs.service.jobs import AssessmentQueue
 from prreach_gcs.store import Store
 
 __all__ = ["create_app"]
@@ -40,7 +41,7 @@ def create_app(
     *,
     store: Store,
     fleet: Fleet | None = None,
-    queue: Any = None,
+    queue: AssessmentQueue | None = None,
 ) -> FastAPI:
     """The API over ``store``; ``fleet`` gives live vehicle state (``None``: database only),
     ``queue`` runs submitted assessments (``None``: submissions answer 503)."""

@@ -17,6 +17,7 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from prreach_gcs.api.problems import ProblemError
 from prreach_gcs.api.settings import ApiSettings
 from prreach_gcs.service.fleet import Fleet
+from prreach_gcs.service.jobs import AssessmentQueue
 from prreach_gcs.store import ApiToken, Role, Store
 from prreach_gcs.store.access import authenticate
 from prreach_gcs.store.queries import Scope
@@ -27,6 +28,7 @@ __all__ = [
     "Caller",
     "FleetDep",
     "OperatorCaller",
+    "QueueDep",
     "Reader",
     "SettingsDep",
     "StoreDep",
@@ -45,9 +47,17 @@ def get_fleet(request: Request) -> Fleet | None:
     return request.app.state.fleet
 
 
+def get_queue(request: Request) -> AssessmentQueue:
+    queue = request.app.state.queue
+    if queue is None:
+        raise ProblemError(503, "this service runs no assessment worker")
+    return queue
+
+
 StoreDep = Annotated[Store, Depends(get_store)]
 SettingsDep = Annotated[ApiSettings, Depends(get_settings)]
 FleetDep = Annotated[Fleet | None, Depends(get_fleet)]
+QueueDep = Annotated[AssessmentQueue, Depends(get_queue)]
 
 bearer = HTTPBearer(
     auto_error=False,

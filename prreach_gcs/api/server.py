@@ -12,6 +12,7 @@ from fastapi import FastAPI
 from prreach_gcs.api.app import create_app
 from prreach_gcs.api.settings import ApiSettings
 from prreach_gcs.service.fleet import GroundFleet
+from prreach_gcs.service.jobs import AssessmentQueue
 from prreach_gcs.service.server import GroundService
 from prreach_gcs.store import Store
 
@@ -87,5 +88,6 @@ def service_api(
     host, port = parse_address(address)
     settings = ApiSettings(default_map=map_name)
     fleet = None if service is None else GroundFleet(service)
-    app = create_app(settings, store=store, fleet=fleet)
-    return ApiServer(app, host, port)
+    queue = AssessmentQueue(store)
+    app = create_app(settings, store=store, fleet=fleet, queue=queue)
+    return ApiServer(app, host, port, on_stop=[queue.close])

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from prreach_gcs.service.assessment import MissionAssessment
 from prreach_gcs.store import Assessment, GainOrigin, GainSet, MissionRecord, Store
+from prreach_gcs.store.submissions import complete_assessment
 
-__all__ = ["StoredAssessment", "save_assessment"]
+__all__ = ["StoredAssessment", "complete_submission", "save_assessment"]
 
 
 @dataclass(frozen=True)
@@ -28,19 +30,47 @@ def save_assessment(
 ) -> StoredAssessment:
     """Store ``assessment`` of the mission whose file text is ``mission_content``."""
     mission = store.add_mission(mission_content, file_format=file_format, name=name)
-    document = assessment.to_dict()
     record = store.add_assessment(
         mission.id,
         vehicle_id=vehicle_id,
-        risk=assessment.risk,
-        success_probability=1.0 - assessment.risk,
         threshold=assessment.config.threshold,
-        verdict=assessment.verdict,
-        engine_version=document["engine_version"],
-        result=document,
-        risks=assessment.risk_rows(),
+        **_figures(assessment),
     )
-    gain_sets = [
+    return StoredAssessment(mission, record, _save_gain_sets(store, assessment, record))
+
+
+def complete_submission(
+    store: Store,
+    assessment_id: int,
+    assessment: MissionAssessment,
+    *,
+    geometry: dict[str, Any],
+    plot_png: bytes,
+) -> Assessment:
+    """Fill in queued assessment ``assessment_id`` (an API submission) with its result."""
+    record = complete_assessment(
+        store, assessment_id, geometry=geometry, plot_png=plot_png, **_figures(assessment)
+    )
+    _save_gain_sets(store, assessment, record)
+    return record
+
+
+def _figures(assessment: MissionAssessment) -> dict[str, Any]:
+    document = assessment.to_dict()
+    return {
+        "risk": assessment.risk,
+        "success_probability": 1.0 - assessment.risk,
+        "verdict": assessment.verdict,
+        "engine_version": document["engine_version"],
+        "result": document,
+        "risks": assessment.risk_rows(),
+    }
+
+
+def _save_gain_sets(
+    store: Store, assessment: MissionAssessment, record: Assessment
+) -> list[GainSet]:
+    return [
         store.add_gain_set(
             gain_set.K,
             origin=GainOrigin.OFFLINE,
@@ -48,7 +78,7 @@ def save_assessment(
             outcome=gain_set.outcome,
             risk=gain_set.risk,
             assessment_id=record.id,
-            vehicle_id=vehicle_id,
+            vehicle_id=record.vehicle_id,
             details={
                 "verified": gain_set.verified,
                 "message": gain_set.message,
@@ -58,4 +88,3 @@ def save_assessment(
         )
         for gain_set in assessment.gain_sets
     ]
-    return StoredAssessment(mission, record, gain_sets)

@@ -17,11 +17,13 @@ from prreach_gcs.store.models import (
     Verdict,
 )
 from prreach_gcs.store.store import NotFoundError, RiskRow, Store, create_store
+from prreach_gcs.store.submissions import AssessmentArtifacts
 
 __all__ = [
     "DEFAULT_URL",
     "ApiToken",
     "Assessment",
+    "AssessmentArtifacts",
     "AssessmentRisk",
     "AssessmentStatus",
     "AuditEntry",

@@ -1,0 +1,220 @@
+"""Assessments submitted from outside (the REST API): checked at once, run in a worker process.
+
+:meth:`AssessmentQueue.submit` parses the mission and the options in the caller's thread (a
+bad file is refused before anything is stored), stores the mission and a *queued* assessment,
+and hands the solve to a process pool: solves never hold the GIL of the link and HTTP threads.
+A dispatcher thread per worker marks the assessment running, waits for the process and stores
+the result (figures, gain sets, GeoJSON and plot) or the error.
+"""
+
+from __future__ import annotations
+
+import functools
+import io
+import logging
+import multiprocessing
+import threading
+from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from prreach_gcs.maps.registry import NamedMap, load_map
+from prreach_gcs.mission import (
+    DEFAULT_CRUISE_SPEED_M_S,
+    Mission,
+    MissionError,
+    MissionFormatError,
+    parse_plan,
+    parse_wpl,
+)
+from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
+from prreach_gcs.service.geometry import assessment_geojson
+from prreach_gcs.service.records import complete_submission
+from prreach_gcs.store import Assessment, AssessmentStatus, Store
+from prreach_gcs.store.submissions import queue_assessment, set_assessment_status
+
+__all__ = [
+    "API_MAPS",
+    "AssessmentQueue",
+    "AssessmentRequest",
+    "SubmissionError",
+    "make_request",
+    "parse_request",
+    "run_assessment",
+]
+
+log = logging.getLogger(__name__)
+
+API_MAPS = ("default", "philadelphia")  # named maps with a geographic frame (no file paths)
+FILE_FORMATS = ("plan", "wpl")
+
+
+class SubmissionError(ValueError):
+    """A submission cannot be assessed; ``file``, ``item`` and ``field`` say where."""
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        file: str | None = None,
+        item: int | None = None,
+        field: str | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.file, self.item, self.field = file, item, field
+
+
+@dataclass(frozen=True)
+class AssessmentRequest:
+    """A mission file's text and the options of ``prreach-gcs assess`` it is assessed with."""
+
+    content: str
+    file_format: str  # "plan" (QGroundControl JSON) or "wpl" (QGC WPL 110)
+    name: str
+    map_name: str = "default"
+    config: AssessmentConfig = field(default_factory=AssessmentConfig)
+    cruise_speed_m_s: float = DEFAULT_CRUISE_SPEED_M_S
+
+
+@dataclass(frozen=True)
+class JobResult:
+    assessment: MissionAssessment
+    geometry: dict[str, Any]
+    plot_png: bytes
+
+
+def make_request(
+    content: str,
+    *,
+    file_format: str,
+    name: str,
+    map_name: str,
+    threshold: float | None = None,
+    loss_rate_per_h: float | None = None,
+) -> AssessmentRequest:
+    """A checked request (:class:`SubmissionError` for bad options or a bad mission file)."""
+    if file_format not in FILE_FORMATS:
+        raise SubmissionError(f"file format {file_format!r}: expected plan or wpl", file=name)
+    if map_name not in API_MAPS:
+        raise SubmissionError(f"unknown map {map_name!r}: use one of {', '.join(API_MAPS)}")
+    defaults = AssessmentConfig()
+    try:
+        config = replace(
+            defaults,
+            threshold=defaults.threshold if threshold is None else threshold,
+            loss_of_control_per_h=(
+                defaults.loss_of_control_per_h if loss_rate_per_h is None else loss_rate_per_h
+            ),
+        )
+    except ValueError as error:
+        raise SubmissionError(str(error)) from error
+    request = AssessmentRequest(content, file_format, name, map_name, config)
+    parse_request(request)
+    return request
+
+
+def parse_request(request: AssessmentRequest) -> Mission:
+    try:
+        if request.file_format == "wpl":
+            return parse_wpl(
+                request.content, source=request.name, cruise_speed_m_s=request.cruise_speed_m_s
+            )
+        return parse_plan(request.content, source=request.name)
+    except MissionFormatError as error:
+        raise SubmissionError(
+            error.reason, file=error.source, item=error.item, field=error.field
+        ) from error
+    except MissionError as error:
+        raise SubmissionError(str(error), file=request.name) from error
+
+
+@functools.cache
+def _map(name: str) -> NamedMap:
+    return load_map(name)  # once per worker process
+
+
+def run_assessment(request: AssessmentRequest) -> JobResult:
+    """The whole assessment of ``request`` (what ``prreach-gcs assess`` computes), with its
+    GeoJSON and plot; runs in a worker process."""
+    from prreach_gcs.service.plot import plot_assessment  # matplotlib in workers only
+
+    named = _map(request.map_name)
+    if named.frame is None:
+        raise SubmissionError(f"map {request.map_name!r} has no geographic frame")
+    mission = parse_request(request)
+    assessment = assess_mission(
+        mission, named.maps, named.frame, config=request.config, map_name=named.name
+    )
+    outcome = request.config.primary_outcome
+    png = io.BytesIO()
+    plot_assessment(assessment, named.maps[outcome], png, outcome=outcome)
+    return JobResult(assessment, assessment_geojson(assessment, named.frame), png.getvalue())
+
+
+class AssessmentQueue:
+    """Runs submissions on ``workers`` processes; :meth:`close` fails what never ran."""
+
+    def __init__(self, store: Store, *, workers: int = 1, pool: Executor | None = None) -> None:
+        self.store = store
+        # spawn, not fork: the service process has link and HTTP threads a fork would copy
+        # mid-flight.
+        context = multiprocessing.get_context("spawn")
+        self._owns_pool = pool is None
+        self._pool = pool or ProcessPoolExecutor(workers, mp_context=context)
+        self._dispatch = ThreadPoolExecutor(workers, thread_name_prefix="assess")
+        self._pending: set[int] = set()
+        self._lock = threading.Lock()
+
+    def submit(self, request: AssessmentRequest, *, operator: str | None) -> Assessment:
+        """Store ``request``'s mission and a queued assessment, and queue the solve."""
+        parse_request(request)
+        mission = self.store.add_mission(
+            request.content, file_format=request.file_format, name=request.name
+        )
+        record = queue_assessment(
+            self.store, mission.id, threshold=request.config.threshold, operator=operator
+        )
+        with self._lock:
+            self._pending.add(record.id)
+        self._dispatch.submit(self._run, record.id, request)
+        return record
+
+    def _run(self, assessment_id: int, request: AssessmentRequest) -> None:
+        try:
+            set_assessment_status(self.store, assessment_id, AssessmentStatus.RUNNING)
+            result = self._pool.submit(run_assessment, request).result()
+            complete_submission(
+                self.store,
+                assessment_id,
+                result.assessment,
+                geometry=result.geometry,
+                plot_png=result.plot_png,
+            )
+        except Exception as error:  # any failure is the submission's outcome, not a crash
+            log.warning("assessment %d failed: %s", assessment_id, error)
+            set_assessment_status(
+                self.store, assessment_id, AssessmentStatus.FAILED, error=_describe(error)
+            )
+        finally:
+            with self._lock:
+                self._pending.discard(assessment_id)
+
+    def close(self) -> None:
+        """Stop taking work; what is still queued or running is marked failed."""
+        self._dispatch.shutdown(wait=False, cancel_futures=True)
+        if self._owns_pool:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+        with self._lock:
+            unfinished = sorted(self._pending)
+        for assessment_id in unfinished:
+            set_assessment_status(
+                self.store,
+                assessment_id,
+                AssessmentStatus.FAILED,
+                error="the service stopped before this assessment finished; submit it again",
+            )
+
+
+def _describe(error: BaseException) -> str:
+    text = str(error) or type(error).__name__
+    return text if isinstance(error, ValueError) else f"{type(error).__name__}: {text}"

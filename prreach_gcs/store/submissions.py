@@ -1,0 +1,107 @@
+"""Assessments submitted through the API: queued, then running, then done or failed.
+
+A submission is an :class:`~prreach_gcs.store.models.Assessment` row from the start (so its id
+answers at once); the worker fills in the figures with :func:`complete_assessment`.  The
+GeoJSON and the plot it made are kept beside it in :class:`AssessmentArtifacts`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
+from sqlalchemy import ForeignKey, LargeBinary, select
+from sqlalchemy.orm import Mapped, mapped_column
+
+from prreach_gcs.store.models import (
+    Assessment,
+    AssessmentRisk,
+    AssessmentStatus,
+    Base,
+    JSONType,
+    Verdict,
+)
+from prreach_gcs.store.store import NotFoundError, RiskRow, Store
+
+__all__ = [
+    "AssessmentArtifacts",
+    "artifacts",
+    "complete_assessment",
+    "queue_assessment",
+    "set_assessment_status",
+]
+
+
+class AssessmentArtifacts(Base):
+    """What an assessment looks like: GeoJSON (WGS84) and a PNG plot."""
+
+    __tablename__ = "assessment_artifacts"
+
+    assessment_id: Mapped[int] = mapped_column(ForeignKey("assessments.id"), primary_key=True)
+    geometry: Mapped[dict[str, Any]] = mapped_column(JSONType)
+    plot_png: Mapped[bytes] = mapped_column(LargeBinary)
+
+
+def queue_assessment(
+    store: Store, mission_id: int, *, threshold: float, operator: str | None
+) -> Assessment:
+    record = Assessment(
+        mission_id=mission_id,
+        operator=operator,
+        threshold=float(threshold),
+        status=AssessmentStatus.QUEUED,
+    )
+    with store.session() as session:
+        session.add(record)
+        session.flush()
+        return record
+
+
+def set_assessment_status(
+    store: Store, assessment_id: int, status: AssessmentStatus, *, error: str | None = None
+) -> None:
+    with store.session() as session:
+        record = session.get(Assessment, assessment_id)
+        if record is None:
+            raise NotFoundError(f"no assessment {assessment_id}")
+        record.status, record.error = status, error
+
+
+def complete_assessment(
+    store: Store,
+    assessment_id: int,
+    *,
+    risk: float,
+    success_probability: float,
+    verdict: Verdict | str,
+    engine_version: str,
+    result: dict[str, Any],
+    risks: Iterable[RiskRow],
+    geometry: dict[str, Any],
+    plot_png: bytes,
+) -> Assessment:
+    """Fill in a queued or running assessment's figures and artifacts; status ``done``."""
+    with store.session() as session:
+        record = session.get(Assessment, assessment_id)
+        if record is None:
+            raise NotFoundError(f"no assessment {assessment_id}")
+        record.risk, record.success_probability = float(risk), float(success_probability)
+        record.verdict, record.engine_version = Verdict(verdict), engine_version
+        record.result, record.status = result, AssessmentStatus.DONE
+        record.risks = [
+            AssessmentRisk(leg=row.leg, cause=row.cause, outcome=row.outcome, risk=float(row.risk))
+            for row in risks
+        ]
+        session.add(
+            AssessmentArtifacts(assessment_id=assessment_id, geometry=geometry, plot_png=plot_png)
+        )
+        session.flush()
+        return record
+
+
+def artifacts(store: Store, assessment_id: int) -> AssessmentArtifacts | None:
+    with store.session() as session:
+        query = select(AssessmentArtifacts).where(
+            AssessmentArtifacts.assessment_id == assessment_id
+        )
+        return session.scalars(query).one_or_none()
