@@ -49,6 +49,7 @@ class ApiServer:
             log_level="info",
             access_log=access_log,
             lifespan="off",
+            log_config=None,  # the process owns logging (serve sets it up; tests capture it)
             timeout_graceful_shutdown=2,
         )
         self._server = uvicorn.Server(config)

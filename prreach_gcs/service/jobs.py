@@ -14,6 +14,7 @@ import io
 import logging
 import multiprocessing
 import threading
+from collections.abc import Callable
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -163,7 +164,8 @@ class AssessmentQueue:
         self._pool = pool or ProcessPoolExecutor(workers, mp_context=context)
         self._dispatch = ThreadPoolExecutor(workers, thread_name_prefix="assess")
         self._pending: set[int] = set()
-        self._lock = threading.Lock()
+        self._closed = False
+        self._lock = threading.Lock()  # the store writes of results, and closing
 
     def submit(self, request: AssessmentRequest, *, operator: str | None) -> Assessment:
         """Store ``request``'s mission and a queued assessment, and queue the solve."""
@@ -180,39 +182,44 @@ class AssessmentQueue:
         return record
 
     def _run(self, assessment_id: int, request: AssessmentRequest) -> None:
+        self._write(set_assessment_status, assessment_id, AssessmentStatus.RUNNING)
         try:
-            set_assessment_status(self.store, assessment_id, AssessmentStatus.RUNNING)
             result = self._pool.submit(run_assessment, request).result()
-            complete_submission(
-                self.store,
-                assessment_id,
-                result.assessment,
-                geometry=result.geometry,
-                plot_png=result.plot_png,
-            )
         except Exception as error:  # any failure is the submission's outcome, not a crash
             log.warning("assessment %d failed: %s", assessment_id, error)
-            set_assessment_status(
-                self.store, assessment_id, AssessmentStatus.FAILED, error=_describe(error)
-            )
-        finally:
-            with self._lock:
+            self._write(set_assessment_status, assessment_id, AssessmentStatus.FAILED,
+                        error=_describe(error), final=True)  # fmt: skip
+            return
+        self._write(complete_submission, assessment_id, result.assessment,
+                    geometry=result.geometry, plot_png=result.plot_png, final=True)  # fmt: skip
+
+    def _write(
+        self, write: Callable[..., Any], assessment_id: int, *args: Any, final: bool = False,
+        **kwargs: Any,
+    ) -> None:  # fmt: skip
+        """``write(store, assessment_id, ...)`` unless closed: nothing lands after :meth:`close`."""
+        with self._lock:
+            if self._closed:
+                return
+            write(self.store, assessment_id, *args, **kwargs)
+            if final:
                 self._pending.discard(assessment_id)
 
     def close(self) -> None:
         """Stop taking work; what is still queued or running is marked failed."""
+        with self._lock:
+            self._closed = True
+            unfinished = sorted(self._pending)
+            for assessment_id in unfinished:
+                set_assessment_status(
+                    self.store,
+                    assessment_id,
+                    AssessmentStatus.FAILED,
+                    error="the service stopped before this assessment finished; submit it again",
+                )
         self._dispatch.shutdown(wait=False, cancel_futures=True)
         if self._owns_pool:
             self._pool.shutdown(wait=False, cancel_futures=True)
-        with self._lock:
-            unfinished = sorted(self._pending)
-        for assessment_id in unfinished:
-            set_assessment_status(
-                self.store,
-                assessment_id,
-                AssessmentStatus.FAILED,
-                error="the service stopped before this assessment finished; submit it again",
-            )
 
 
 def _describe(error: BaseException) -> str:
