@@ -14,7 +14,7 @@ import anyio
 from fastapi import APIRouter, Query, Request, Response
 
 from prreach_gcs.api.deps import Caller, OperatorCaller, QueueDep, Reader, StoreDep
-from prreach_gcs.api.paging import PagingDep, TimesDep, page_of
+from prreach_gcs.api.params import IdFilter, PagingDep, RecordId, TimesDep, page_of
 from prreach_gcs.api.problems import ProblemError
 from prreach_gcs.api.schemas import (
     API_PREFIX,
@@ -57,7 +57,7 @@ def list_assessments(
     operator: Annotated[
         str | None, Query(description="submitted by or for this organisation")
     ] = None,
-    vehicle_id: int | None = None,
+    vehicle_id: IdFilter = None,
     verdict: Verdict | None = None,
     status: AssessmentStatus | None = None,
 ) -> Page[AssessmentSummary]:
@@ -165,11 +165,11 @@ def _located(error: SubmissionError) -> str:
 
 
 @router.get("/{assessment_id}", summary="An assessment: status, verdict, risks, gain sets")
-def get_assessment(assessment_id: int, caller: Reader, store: StoreDep) -> AssessmentDetail:
+def get_assessment(assessment_id: RecordId, caller: Reader, store: StoreDep) -> AssessmentDetail:
     return assessment_detail(find(store, Assessment, assessment_id, caller.scope), store)
 
 
-def _artifacts(store: Store, assessment_id: int, caller: Caller) -> AssessmentArtifacts:
+def _artifacts(store: Store, assessment_id: RecordId, caller: Caller) -> AssessmentArtifacts:
     record = find(store, Assessment, assessment_id, caller.scope)
     found = artifacts(store, assessment_id)
     if found is None:
@@ -183,7 +183,7 @@ def _artifacts(store: Store, assessment_id: int, caller: Caller) -> AssessmentAr
     summary="The mission and each window's reach-set footprints per cause (GeoJSON, WGS84)",
     responses={200: {"content": {GEOJSON: {"schema": {"type": "object"}}}}},
 )
-def get_geometry(assessment_id: int, caller: Reader, store: StoreDep) -> Response:
+def get_geometry(assessment_id: RecordId, caller: Reader, store: StoreDep) -> Response:
     geometry = _artifacts(store, assessment_id, caller).geometry
     return Response(json.dumps(geometry), media_type=GEOJSON)
 
@@ -193,5 +193,5 @@ def get_geometry(assessment_id: int, caller: Reader, store: StoreDep) -> Respons
     summary="The map, the mission and its reach sets (PNG)",
     responses={200: {"content": {"image/png": {}}}},
 )
-def get_plot(assessment_id: int, caller: Reader, store: StoreDep) -> Response:
+def get_plot(assessment_id: RecordId, caller: Reader, store: StoreDep) -> Response:
     return Response(_artifacts(store, assessment_id, caller).plot_png, media_type="image/png")

@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from prreach_gcs.api.deps import AuditReader, StoreDep
-from prreach_gcs.api.paging import PagingDep, TimesDep
+from prreach_gcs.api.params import PagingDep, TimesDep
 from prreach_gcs.api.schemas import AuditEntryPublic, Page
 from prreach_gcs.store.access import audit_entries
 

@@ -16,7 +16,7 @@ from fastapi import APIRouter, Header, Query, Request
 from sse_starlette import EventSourceResponse, ServerSentEvent
 
 from prreach_gcs.api.deps import Caller, Reader, SettingsDep, StoreDep
-from prreach_gcs.api.paging import PagingDep, TimesDep, page_of
+from prreach_gcs.api.params import MAX_ID, IdFilter, PagingDep, TimesDep, page_of
 from prreach_gcs.api.schemas import EventPublic, Page
 from prreach_gcs.api.views import event_view
 from prreach_gcs.store import Event, EventKind, Store
@@ -32,8 +32,8 @@ def list_events(
     store: StoreDep,
     paging: PagingDep,
     times: TimesDep,
-    vehicle_id: int | None = None,
-    flight_id: int | None = None,
+    vehicle_id: IdFilter = None,
+    flight_id: IdFilter = None,
     kind: Annotated[list[EventKind] | None, Query(description="only these kinds")] = None,
 ) -> Page[EventPublic]:
     page = list_page(
@@ -63,7 +63,7 @@ async def stream_events(
     settings: SettingsDep,
     last_event_id: Annotated[
         int | None,
-        Header(ge=0, description="resume after this event id (sent back by EventSource)"),
+        Header(ge=0, le=MAX_ID, description="resume after this event id (sent by EventSource)"),
     ] = None,
 ) -> EventSourceResponse:
     start = last_event_id

@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from prreach_gcs.api.deps import Reader, StoreDep
-from prreach_gcs.api.paging import PagingDep, TimesDep, page_of
+from prreach_gcs.api.params import IdFilter, PagingDep, RecordId, TimesDep, page_of
 from prreach_gcs.api.schemas import FlightPublic, Page
 from prreach_gcs.api.views import flight_view
 from prreach_gcs.store import Flight
@@ -20,7 +20,7 @@ def list_flights(
     store: StoreDep,
     paging: PagingDep,
     times: TimesDep,
-    vehicle_id: int | None = None,
+    vehicle_id: IdFilter = None,
     operator: str | None = None,
 ) -> Page[FlightPublic]:
     page = list_page(
@@ -37,5 +37,5 @@ def list_flights(
 
 
 @router.get("/{flight_id}", summary="A flight")
-def get_flight(flight_id: int, caller: Reader, store: StoreDep) -> FlightPublic:
+def get_flight(flight_id: RecordId, caller: Reader, store: StoreDep) -> FlightPublic:
     return flight_view(find(store, Flight, flight_id, caller.scope))

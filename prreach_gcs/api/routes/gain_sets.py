@@ -6,7 +6,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from prreach_gcs.api.deps import Reader, StoreDep
-from prreach_gcs.api.paging import PagingDep, TimesDep, page_of
+from prreach_gcs.api.params import IdFilter, PagingDep, RecordId, TimesDep, page_of
 from prreach_gcs.api.schemas import GainSetDetail, GainSetSummary, Page
 from prreach_gcs.api.views import gain_set_detail, gain_set_summary
 from prreach_gcs.store import GainSet
@@ -21,9 +21,9 @@ def list_gain_sets(
     store: StoreDep,
     paging: PagingDep,
     times: TimesDep,
-    vehicle_id: int | None = None,
-    flight_id: int | None = None,
-    assessment_id: int | None = None,
+    vehicle_id: IdFilter = None,
+    flight_id: IdFilter = None,
+    assessment_id: IdFilter = None,
     operator: str | None = None,
 ) -> Page[GainSetSummary]:
     page = list_page(
@@ -42,5 +42,5 @@ def list_gain_sets(
 
 
 @router.get("/{gain_set_id}", summary="A gain set with its 4 x 12 matrix")
-def get_gain_set(gain_set_id: int, caller: Reader, store: StoreDep) -> GainSetDetail:
+def get_gain_set(gain_set_id: RecordId, caller: Reader, store: StoreDep) -> GainSetDetail:
     return gain_set_detail(find(store, GainSet, gain_set_id, caller.scope))

@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Query, Request
 
 from prreach_gcs.api.deps import AdminCaller, FleetDep, OperatorCaller, Reader, StoreDep
-from prreach_gcs.api.paging import PagingDep, TimesDep, page_of
+from prreach_gcs.api.params import IdFilter, PagingDep, RecordId, TimesDep, page_of
 from prreach_gcs.api.problems import ProblemError
 from prreach_gcs.api.schemas import (
     ArmThreshold,
@@ -44,19 +44,21 @@ def list_vehicles(
 
 
 @router.get("/{vehicle_id}", summary="A vehicle and its live state")
-def get_vehicle(vehicle_id: int, caller: Reader, store: StoreDep, fleet: FleetDep) -> VehiclePublic:
+def get_vehicle(
+    vehicle_id: RecordId, caller: Reader, store: StoreDep, fleet: FleetDep
+) -> VehiclePublic:
     return vehicle_view(find(store, Vehicle, vehicle_id, caller.scope), store, fleet)
 
 
 @router.get("/{vehicle_id}/events", summary="A vehicle's events, newest first")
 def vehicle_events(
-    vehicle_id: int,
+    vehicle_id: RecordId,
     caller: Reader,
     store: StoreDep,
     paging: PagingDep,
     times: TimesDep,
     kind: Annotated[list[EventKind] | None, Query(description="only these kinds")] = None,
-    flight_id: int | None = None,
+    flight_id: IdFilter = None,
 ) -> Page[EventPublic]:
     find(store, Vehicle, vehicle_id, caller.scope)
     page = list_page(
@@ -79,7 +81,7 @@ def _not_linked(vehicle_id: int) -> ProblemError:
 
 @router.put("/{vehicle_id}/arm-threshold", summary="Set the risk above which arming is denied")
 def set_arm_threshold(
-    vehicle_id: int,
+    vehicle_id: RecordId,
     body: ArmThreshold,
     caller: OperatorCaller,
     store: StoreDep,
@@ -97,7 +99,7 @@ def set_arm_threshold(
     summary="Assess the vehicle's current mission again",
 )
 def reassess(
-    vehicle_id: int, caller: OperatorCaller, store: StoreDep, fleet: FleetDep
+    vehicle_id: RecordId, caller: OperatorCaller, store: StoreDep, fleet: FleetDep
 ) -> VehiclePublic:
     vehicle = find(store, Vehicle, vehicle_id, caller.scope)
     if fleet is None or not fleet.reassess(vehicle_id):
@@ -107,7 +109,7 @@ def reassess(
 
 @router.put("/{vehicle_id}/operator", summary="Assign the vehicle to an organisation (admin)")
 def set_owner(
-    vehicle_id: int,
+    vehicle_id: RecordId,
     body: VehicleOwner,
     caller: AdminCaller,
     store: StoreDep,

@@ -1,4 +1,4 @@
-"""Query parameters shared by the lists: page size, cursor and time range."""
+"""Parameters shared by the routes: record ids, page size and cursor, time range."""
 
 from __future__ import annotations
 
@@ -6,16 +6,30 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Annotated, Any, TypeVar
 
-from fastapi import Depends, Query
+from fastapi import Depends, Path, Query
 from pydantic import AwareDatetime
 
 from prreach_gcs.api.deps import SettingsDep
+from prreach_gcs.api.problems import ProblemError
 from prreach_gcs.api.schemas import Page
 from prreach_gcs.store import queries
 
-__all__ = ["MAX_PAGE_LIMIT", "PageParams", "PagingDep", "TimesDep", "page_of"]
+__all__ = [
+    "MAX_ID",
+    "MAX_PAGE_LIMIT",
+    "IdFilter",
+    "PageParams",
+    "PagingDep",
+    "RecordId",
+    "TimesDep",
+    "page_of",
+]
 
 MAX_PAGE_LIMIT = 500
+MAX_ID = 2**31 - 1  # ids are INTEGER columns: 32 bits on PostgreSQL
+
+RecordId = Annotated[int, Path(ge=1, le=MAX_ID)]
+IdFilter = Annotated[int | None, Query(ge=1, le=MAX_ID)]
 Item = TypeVar("Item")
 
 
@@ -32,10 +46,17 @@ def paging(
     ] = None,
     cursor: Annotated[
         str | None,
-        Query(pattern=r"^[1-9][0-9]{0,15}$", description="`next_cursor` of the previous page"),
+        Query(pattern=r"^[1-9][0-9]{0,9}$", description="`next_cursor` of the previous page"),
     ] = None,
 ) -> PageParams:
-    return PageParams(limit or settings.page_limit, None if cursor is None else int(cursor))
+    before_id = None if cursor is None else int(cursor)
+    if before_id is not None and before_id > MAX_ID:
+        raise ProblemError(
+            422,
+            "query.cursor: not a cursor this API gave",
+            errors=[{"location": "query.cursor", "message": "not a cursor this API gave"}],
+        )
+    return PageParams(limit or settings.page_limit, before_id)
 
 
 def time_range(
