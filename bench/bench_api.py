@@ -1,0 +1,196 @@
+"""REST API benchmark: requests per second and p50 / p99 over loopback, beside /healthz.
+
+Starts ``prreach-gcs serve --mavlink none --http 127.0.0.1:PORT`` on a fresh SQLite database in
+a subprocess (the load generator must not share the server's GIL), submits every sample mission
+through ``POST /api/v1/assessments`` and times each from POST to ``done``, seeds a few thousand
+events, then drives three routes at 1 and 32 concurrent clients (asyncio + httpx keep-alive
+connections): ``/healthz`` (the baseline), a stored assessment (``GET /api/v1/assessments/{id}``,
+its whole result document) and a list query (``GET /api/v1/events?vehicle_id=..&limit=50``).
+Each cell is bounded by a request count and a time limit.  Prints a table and writes
+``bench/results/api.json``.  Run from the project root:
+
+    python bench/bench_api.py [--requests 2000] [--seconds 20] [--missions a.plan b.waypoints]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import platform
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+
+from prreach_gcs.store import EventKind, create_store
+from prreach_gcs.store.access import create_token
+
+ROOT = Path(__file__).resolve().parents[1]
+MISSIONS = sorted(p for p in (ROOT / "missions").iterdir() if p.suffix in (".plan", ".waypoints"))
+CONCURRENCY = (1, 32)
+SEEDED_EVENTS = 5000
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def start_server(db: str, port: int, log: Path) -> subprocess.Popen:
+    command = [sys.executable, "-m", "prreach_gcs.cli", "serve", "--mavlink", "none",
+               "--http", f"127.0.0.1:{port}", "--db", db]  # fmt: skip
+    with open(log, "wb") as out:
+        server = subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        try:
+            if httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=1).status_code == 200:
+                return server
+        except httpx.HTTPError:
+            time.sleep(0.2)
+    server.kill()
+    raise RuntimeError(f"the server did not start:\n{log.read_text()}")
+
+
+def post_to_done(client: httpx.Client, path: Path, timeout_s: float) -> dict:
+    media_type = "application/json" if path.suffix == ".plan" else "text/plain"
+    started = time.monotonic()
+    answer = client.post(
+        "/api/v1/assessments",
+        params={"name": path.name},
+        content=path.read_bytes(),
+        headers={"content-type": media_type},
+    )
+    answer.raise_for_status()
+    location = answer.headers["location"]
+    while time.monotonic() - started < timeout_s:
+        detail = client.get(location).json()
+        if detail["status"] in ("done", "failed"):
+            return {
+                "mission": path.name,
+                "id": detail["id"],
+                "status": detail["status"],
+                "verdict": detail["verdict"],
+                "post_to_done_s": time.monotonic() - started,
+            }
+        time.sleep(0.1)
+    return {"mission": path.name, "id": answer.json()["id"], "status": "timeout",
+            "verdict": None, "post_to_done_s": None}  # fmt: skip
+
+
+async def drive(url: str, headers: dict, clients: int, requests: int, seconds: float) -> dict:
+    """``requests`` GETs of ``url`` by ``clients`` concurrent keep-alive clients (or until
+    ``seconds`` have passed): latencies and throughput."""
+    latencies: list[float] = []
+    errors = 0
+    deadline = time.monotonic() + seconds
+    limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)
+    async with httpx.AsyncClient(headers=headers, limits=limits, timeout=30) as client:
+        remaining = requests
+
+        async def worker() -> None:
+            nonlocal remaining, errors
+            while remaining > 0 and time.monotonic() < deadline:
+                remaining -= 1
+                started = time.perf_counter()
+                response = await client.get(url)
+                latencies.append(time.perf_counter() - started)
+                errors += response.status_code != 200
+
+        await client.get(url)  # warm the connection and the route
+        started = time.perf_counter()
+        await asyncio.gather(*(worker() for _ in range(clients)))
+        wall_s = time.perf_counter() - started
+    ms = np.asarray(latencies) * 1e3
+    return {
+        "clients": clients,
+        "n": len(latencies),
+        "errors": errors,
+        "requests_per_s": len(latencies) / wall_s,
+        "p50_ms": float(np.percentile(ms, 50)),
+        "p99_ms": float(np.percentile(ms, 99)),
+    }
+
+
+def seed_events(store, vehicle_id: int) -> None:
+    for n in range(SEEDED_EVENTS):
+        kind = EventKind.RISK_TO_GO if n % 2 else EventKind.HAZARD_DETECTED
+        store.record_event(kind, vehicle_id=vehicle_id, details={"n": n, "cause": "wind"})
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--requests", type=int, default=2000, help="per cell (route x clients)")
+    parser.add_argument("--seconds", type=float, default=20.0, help="time limit per cell")
+    parser.add_argument("--missions", nargs="*", type=Path, default=MISSIONS)
+    parser.add_argument("--mission-timeout", type=float, default=600.0)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        db = f"sqlite:///{tmp}/bench.db"
+        store = create_store(db)
+        _, operator = create_token(store, name="bench-operator", role="operator", operator="acme")
+        _, regulator = create_token(store, name="bench-regulator", role="regulator")
+        vehicle = store.upsert_vehicle("udpin:127.0.0.1:14550#1", system_id=1)
+        seed_events(store, vehicle.id)
+        store.dispose()
+        port = free_port()
+        server = start_server(db, port, Path(tmp) / "serve.log")
+        base = f"http://127.0.0.1:{port}"
+        try:
+            auth = {"Authorization": f"Bearer {operator}"}
+            with httpx.Client(base_url=base, timeout=30, headers=auth) as client:
+                missions = [post_to_done(client, p, args.mission_timeout) for p in args.missions]
+            done = [m for m in missions if m["status"] == "done"]
+            if not done:
+                raise RuntimeError(f"no mission was assessed: {missions}")
+            routes = {
+                "/healthz": f"{base}/healthz",
+                "stored assessment": f"{base}/api/v1/assessments/{done[0]['id']}",
+                "list query": f"{base}/api/v1/events?vehicle_id={vehicle.id}&limit=50",
+            }
+            headers = {"Authorization": f"Bearer {regulator}"}
+            load = {
+                route: [
+                    asyncio.run(drive(url, headers, clients, args.requests, args.seconds))
+                    for clients in CONCURRENCY
+                ]
+                for route, url in routes.items()
+            }
+        finally:
+            server.terminate()
+            server.wait(30)
+    report = {
+        "benchmark": "REST API over loopback HTTP/1.1 (uvicorn, SQLite), server in its own process",
+        "targets": {"stored assessment p99 ms at 32 clients": 20},
+        "machine": platform.platform(),
+        "seeded_events": SEEDED_EVENTS,
+        "load": load,
+        "missions": missions,
+    }
+    baseline = {row["clients"]: row for row in load["/healthz"]}
+    print(f"{'route':>18} {'clients':>7} {'n':>6} {'req/s':>8} {'p50 ms':>8} {'p99 ms':>8} "
+          f"{'vs /healthz req/s':>18}")  # fmt: skip
+    for route, rows in load.items():
+        for row in rows:
+            ratio = row["requests_per_s"] / baseline[row["clients"]]["requests_per_s"]
+            print(f"{route:>18} {row['clients']:>7} {row['n']:>6} {row['requests_per_s']:8.0f} "
+                  f"{row['p50_ms']:8.2f} {row['p99_ms']:8.2f} {ratio:18.2f}")  # fmt: skip
+    print(f"\n{'mission':>40} {'status':>8} {'verdict':>8} {'POST to done s':>15}")
+    for m in missions:
+        seconds = "-" if m["post_to_done_s"] is None else f"{m['post_to_done_s']:.1f}"
+        print(f"{m['mission']:>40} {m['status']:>8} {m['verdict'] or '-':>8} {seconds:>15}")
+    out = ROOT / "bench" / "results" / "api.json"
+    out.parent.mkdir(exist_ok=True)
+    out.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
