@@ -26,7 +26,6 @@ __all__ = [
     "Role",
     "TokenError",
     "assign_vehicle",
-    "audit_entries",
     "authenticate",
     "authenticate_id",
     "create_token",
@@ -167,26 +166,6 @@ def record_audit(
         session.add(entry)
         session.flush()
         return entry
-
-
-def audit_entries(
-    store: Store,
-    *,
-    before_id: int | None = None,
-    limit: int = 50,
-    since: datetime | None = None,
-    until: datetime | None = None,
-) -> list[AuditEntry]:
-    """Audit entries newest first; ``before_id`` pages back."""
-    query = select(AuditEntry).order_by(AuditEntry.id.desc()).limit(limit)
-    if before_id is not None:
-        query = query.where(AuditEntry.id < before_id)
-    if since is not None:
-        query = query.where(AuditEntry.at >= since)
-    if until is not None:
-        query = query.where(AuditEntry.at < until)
-    with store.session() as session:
-        return list(session.scalars(query))
 
 
 def assign_vehicle(store: Store, vehicle_id: int, operator: str | None) -> Vehicle:

@@ -13,8 +13,9 @@ from dataclasses import dataclass
 from datetime import datetime
 from typing import Any, Generic, TypeVar
 
-from sqlalchemy import ColumnElement, Select, or_, select
+from sqlalchemy import ColumnElement, Select, or_, select, text
 
+from prreach_gcs.store.access import AuditEntry
 from prreach_gcs.store.models import (
     Assessment,
     AssessmentStatus,
@@ -38,6 +39,7 @@ __all__ = [
     "latest_event",
     "latest_event_id",
     "list_page",
+    "ping",
     "scoped",
     "tail_events",
 ]
@@ -83,6 +85,8 @@ def _visible(model: type[Base], operator: str) -> ColumnElement[bool]:
             GainSet.vehicle_id.in_(_org_vehicles(operator)),
             GainSet.assessment_id.in_(own_assessments),
         )
+    if model is AuditEntry:
+        return AuditEntry.operator == operator
     if model in (Event, Flight):
         return model.vehicle_id.in_(_org_vehicles(operator))  # type: ignore[attr-defined]
     raise TypeError(f"no organisation rule for {model.__name__}")
@@ -98,6 +102,7 @@ _TIME_COLUMN = {
     Event: Event.wall_time,
     Flight: Flight.started_at,
     GainSet: GainSet.created_at,
+    AuditEntry: AuditEntry.at,
 }
 
 
@@ -204,3 +209,9 @@ def active_gain_set(store: Store, vehicle_id: int) -> GainSet | None:
     )
     with store.session() as session:
         return session.scalars(query).first()
+
+
+def ping(store: Store) -> None:
+    """Raise :class:`sqlalchemy.exc.SQLAlchemyError` unless the database answers."""
+    with store.engine.connect() as connection:
+        connection.execute(text("SELECT 1"))

@@ -5,27 +5,29 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from prreach_gcs.api.deps import AuditReader, StoreDep
-from prreach_gcs.api.params import PagingDep, TimesDep
+from prreach_gcs.api.params import PagingDep, TimesDep, page_of
 from prreach_gcs.api.schemas import AuditEntryPublic, Page
-from prreach_gcs.store.access import audit_entries
+from prreach_gcs.store import AuditEntry
+from prreach_gcs.store.queries import list_page
 
 router = APIRouter(prefix="/audit", tags=["audit"])
 
 
 @router.get("", summary="The audit log, newest first")
 def list_audit(
-    caller: AuditReader, store: StoreDep, paging: PagingDep, times: TimesDep
+    caller: AuditReader,
+    store: StoreDep,
+    paging: PagingDep,
+    times: TimesDep,
+    operator: str | None = None,
 ) -> Page[AuditEntryPublic]:
-    entries = audit_entries(
+    page = list_page(
         store,
+        AuditEntry,
+        caller.scope,
+        limit=paging.limit,
         before_id=paging.before_id,
-        limit=paging.limit + 1,
-        since=times.since,
-        until=times.until,
+        times=times,
+        operator=operator,
     )
-    more = len(entries) > paging.limit
-    entries = entries[: paging.limit]
-    return Page[AuditEntryPublic](
-        items=[AuditEntryPublic.model_validate(e) for e in entries],
-        next_cursor=str(entries[-1].id) if more else None,
-    )
+    return page_of(page, AuditEntryPublic.model_validate)

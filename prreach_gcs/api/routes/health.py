@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 from fastapi import APIRouter
-from sqlalchemy import text
 from sqlalchemy.exc import SQLAlchemyError
 
 from prreach_gcs.api.deps import StoreDep
 from prreach_gcs.api.problems import ProblemError
 from prreach_gcs.api.schemas import Health
+from prreach_gcs.store.queries import ping
 
 router = APIRouter(tags=["health"])
 
@@ -21,8 +21,7 @@ async def healthz() -> Health:
 @router.get("/readyz", summary="The database answers", responses={503: {"description": "not"}})
 def readyz(store: StoreDep) -> Health:
     try:
-        with store.engine.connect() as connection:
-            connection.execute(text("SELECT 1"))
+        ping(store)
     except SQLAlchemyError as error:
         raise ProblemError(503, f"database unavailable: {type(error).__name__}") from error
     return Health(status="ok")

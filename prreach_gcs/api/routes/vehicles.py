@@ -79,7 +79,14 @@ def _not_linked(vehicle_id: int) -> ProblemError:
     return ProblemError(409, f"vehicle {vehicle_id} has no link to this service (is it connected?)")
 
 
-@router.put("/{vehicle_id}/arm-threshold", summary="Set the risk above which arming is denied")
+NOT_LINKED = {409: {"description": "no link of this service serves the vehicle"}}
+
+
+@router.put(
+    "/{vehicle_id}/arm-threshold",
+    summary="Set the risk above which arming is denied",
+    responses=NOT_LINKED,
+)
 def set_arm_threshold(
     vehicle_id: RecordId,
     body: ArmThreshold,
@@ -97,6 +104,7 @@ def set_arm_threshold(
     "/{vehicle_id}/reassess",
     status_code=202,
     summary="Assess the vehicle's current mission again",
+    responses=NOT_LINKED,
 )
 def reassess(
     vehicle_id: RecordId, caller: OperatorCaller, store: StoreDep, fleet: FleetDep
