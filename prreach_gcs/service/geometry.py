@@ -1,18 +1,39 @@
-"""An assessment as GeoJSON (RFC 7946, WGS84 longitude/latitude): the mission's route and
-every window's reach-set footprints per hazard cause."""
+"""What an assessment looks like: GeoJSON (RFC 7946, WGS84 longitude/latitude) of the
+mission's route and every window's reach-set footprints per hazard cause, and a PNG plot."""
 
 from __future__ import annotations
 
+import io
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from prreach_gcs.geodesy import LocalFrame
+from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.service.assessment import MissionAssessment
 
-__all__ = ["assessment_geojson"]
+__all__ = ["Artifacts", "assessment_artifacts", "assessment_geojson"]
 
 DECIMALS = 7  # ~1 cm
+
+
+@dataclass(frozen=True)
+class Artifacts:
+    geometry: dict[str, Any]  # GeoJSON FeatureCollection
+    plot_png: bytes
+
+
+def assessment_artifacts(assessment: MissionAssessment, named: NamedMap) -> Artifacts:
+    """GeoJSON and plot of ``assessment`` over map ``named`` (which must have a frame)."""
+    from prreach_gcs.service.plot import plot_assessment  # matplotlib only when drawing
+
+    if named.frame is None:
+        raise ValueError(f"map {named.name!r} has no geographic frame")
+    outcome = assessment.config.primary_outcome
+    png = io.BytesIO()
+    plot_assessment(assessment, named.maps[outcome], png, outcome=outcome)
+    return Artifacts(assessment_geojson(assessment, named.frame), png.getvalue())
 
 
 def assessment_geojson(assessment: MissionAssessment, frame: LocalFrame) -> dict[str, Any]:

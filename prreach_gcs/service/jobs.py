@@ -10,7 +10,6 @@ the result (figures, gain sets, GeoJSON and plot) or the error.
 from __future__ import annotations
 
 import functools
-import io
 import logging
 import multiprocessing
 import threading
@@ -29,7 +28,7 @@ from prreach_gcs.mission import (
     parse_wpl,
 )
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
-from prreach_gcs.service.geometry import assessment_geojson
+from prreach_gcs.service.geometry import Artifacts, assessment_artifacts
 from prreach_gcs.service.records import complete_submission
 from prreach_gcs.store import Assessment, AssessmentStatus, Store
 from prreach_gcs.store.submissions import queue_assessment, set_assessment_status
@@ -75,13 +74,6 @@ class AssessmentRequest:
     map_name: str = "default"
     config: AssessmentConfig = field(default_factory=AssessmentConfig)
     cruise_speed_m_s: float = DEFAULT_CRUISE_SPEED_M_S
-
-
-@dataclass(frozen=True)
-class JobResult:
-    assessment: MissionAssessment
-    geometry: dict[str, Any]
-    plot_png: bytes
 
 
 def make_request(
@@ -134,11 +126,9 @@ def _map(name: str) -> NamedMap:
     return load_map(name)  # once per worker process
 
 
-def run_assessment(request: AssessmentRequest) -> JobResult:
+def run_assessment(request: AssessmentRequest) -> tuple[MissionAssessment, Artifacts]:
     """The whole assessment of ``request`` (what ``prreach-gcs assess`` computes), with its
     GeoJSON and plot; runs in a worker process."""
-    from prreach_gcs.service.plot import plot_assessment  # matplotlib in workers only
-
     named = _map(request.map_name)
     if named.frame is None:
         raise SubmissionError(f"map {request.map_name!r} has no geographic frame")
@@ -146,10 +136,7 @@ def run_assessment(request: AssessmentRequest) -> JobResult:
     assessment = assess_mission(
         mission, named.maps, named.frame, config=request.config, map_name=named.name
     )
-    outcome = request.config.primary_outcome
-    png = io.BytesIO()
-    plot_assessment(assessment, named.maps[outcome], png, outcome=outcome)
-    return JobResult(assessment, assessment_geojson(assessment, named.frame), png.getvalue())
+    return assessment, assessment_artifacts(assessment, named)
 
 
 class AssessmentQueue:
@@ -184,14 +171,13 @@ class AssessmentQueue:
     def _run(self, assessment_id: int, request: AssessmentRequest) -> None:
         self._write(set_assessment_status, assessment_id, AssessmentStatus.RUNNING)
         try:
-            result = self._pool.submit(run_assessment, request).result()
+            assessment, artifacts = self._pool.submit(run_assessment, request).result()
         except Exception as error:  # any failure is the submission's outcome, not a crash
             log.warning("assessment %d failed: %s", assessment_id, error)
             self._write(set_assessment_status, assessment_id, AssessmentStatus.FAILED,
                         error=_describe(error), final=True)  # fmt: skip
             return
-        self._write(complete_submission, assessment_id, result.assessment,
-                    geometry=result.geometry, plot_png=result.plot_png, final=True)  # fmt: skip
+        self._write(complete_submission, assessment_id, assessment, artifacts, final=True)
 
     def _write(
         self, write: Callable[..., Any], assessment_id: int, *args: Any, final: bool = False,

@@ -6,10 +6,11 @@ from dataclasses import dataclass
 from typing import Any
 
 from prreach_gcs.service.assessment import MissionAssessment
+from prreach_gcs.service.geometry import Artifacts
 from prreach_gcs.store import Assessment, GainOrigin, GainSet, MissionRecord, Store
-from prreach_gcs.store.submissions import complete_assessment
+from prreach_gcs.store.submissions import complete_assessment, save_artifacts
 
-__all__ = ["StoredAssessment", "complete_submission", "save_assessment"]
+__all__ = ["StoredAssessment", "complete_submission", "save_artifacts_of", "save_assessment"]
 
 
 @dataclass(frozen=True)
@@ -40,19 +41,17 @@ def save_assessment(
 
 
 def complete_submission(
-    store: Store,
-    assessment_id: int,
-    assessment: MissionAssessment,
-    *,
-    geometry: dict[str, Any],
-    plot_png: bytes,
+    store: Store, assessment_id: int, assessment: MissionAssessment, artifacts: Artifacts
 ) -> Assessment:
     """Fill in queued assessment ``assessment_id`` (an API submission) with its result."""
-    record = complete_assessment(
-        store, assessment_id, geometry=geometry, plot_png=plot_png, **_figures(assessment)
-    )
+    record = complete_assessment(store, assessment_id, **_figures(assessment))
     _save_gain_sets(store, assessment, record)
+    save_artifacts_of(store, assessment_id, artifacts)
     return record
+
+
+def save_artifacts_of(store: Store, assessment_id: int, artifacts: Artifacts) -> None:
+    save_artifacts(store, assessment_id, geometry=artifacts.geometry, plot_png=artifacts.plot_png)
 
 
 def _figures(assessment: MissionAssessment) -> dict[str, Any]:

@@ -40,9 +40,10 @@ from prreach_gcs.mission import Home, Mission, MissionError, format_plan
 from prreach_gcs.service.arm import arm_decision
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
 from prreach_gcs.service.convert import mission_from_link_items
+from prreach_gcs.service.geometry import assessment_artifacts
 from prreach_gcs.service.hazards import HazardChange, HazardConfig, HazardDetector
 from prreach_gcs.service.online import OnlinePlanner
-from prreach_gcs.service.records import save_assessment
+from prreach_gcs.service.records import save_artifacts_of, save_assessment
 from prreach_gcs.service.response import HazardResponder, VehicleState
 from prreach_gcs.service.telemetry import sample_from_message
 from prreach_gcs.store import EventKind, Store
@@ -361,6 +362,10 @@ class VehicleSession:
             threshold=config.threshold,
         )
         self.assessed.set()
+        # After the figures: drawing takes a while, and the API's links need it only later.
+        save_artifacts_of(
+            self.store, saved.assessment.id, assessment_artifacts(assessment, self.map)
+        )
 
     def _responder(
         self, planner: OnlinePlanner, offline: dict[Cause, np.ndarray]

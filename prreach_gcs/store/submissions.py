@@ -1,8 +1,8 @@
-"""Assessments submitted through the API: queued, then running, then done or failed.
+"""Assessments submitted through the API (queued, running, done or failed) and artifacts.
 
 A submission is an :class:`~prreach_gcs.store.models.Assessment` row from the start (so its id
 answers at once); the worker fills in the figures with :func:`complete_assessment`.  The
-GeoJSON and the plot it made are kept beside it in :class:`AssessmentArtifacts`.
+GeoJSON and the plot of any assessment are kept beside it in :class:`AssessmentArtifacts`.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ __all__ = [
     "artifacts",
     "complete_assessment",
     "queue_assessment",
+    "save_artifacts",
     "set_assessment_status",
 ]
 
@@ -77,10 +78,8 @@ def complete_assessment(
     engine_version: str,
     result: dict[str, Any],
     risks: Iterable[RiskRow],
-    geometry: dict[str, Any],
-    plot_png: bytes,
 ) -> Assessment:
-    """Fill in a queued or running assessment's figures and artifacts; status ``done``."""
+    """Fill in a queued or running assessment's figures; status ``done``."""
     with store.session() as session:
         record = session.get(Assessment, assessment_id)
         if record is None:
@@ -92,11 +91,22 @@ def complete_assessment(
             AssessmentRisk(leg=row.leg, cause=row.cause, outcome=row.outcome, risk=float(row.risk))
             for row in risks
         ]
-        session.add(
-            AssessmentArtifacts(assessment_id=assessment_id, geometry=geometry, plot_png=plot_png)
-        )
         session.flush()
         return record
+
+
+def save_artifacts(
+    store: Store, assessment_id: int, *, geometry: dict[str, Any], plot_png: bytes
+) -> AssessmentArtifacts:
+    """Keep (or replace) what assessment ``assessment_id`` looks like."""
+    with store.session() as session:
+        found = session.get(AssessmentArtifacts, assessment_id)
+        if found is None:
+            found = AssessmentArtifacts(assessment_id=assessment_id)
+            session.add(found)
+        found.geometry, found.plot_png = geometry, plot_png
+        session.flush()
+        return found
 
 
 def artifacts(store: Store, assessment_id: int) -> AssessmentArtifacts | None:

@@ -22,7 +22,11 @@ from prreach_gcs.service.fleet import LiveState
 from prreach_gcs.service.jobs import AssessmentQueue
 from prreach_gcs.store import EventKind, GainOrigin, RiskRow, Store
 from prreach_gcs.store.access import assign_vehicle, create_token
-from prreach_gcs.store.submissions import complete_assessment, queue_assessment
+from prreach_gcs.store.submissions import (
+    complete_assessment,
+    queue_assessment,
+    save_artifacts,
+)
 
 ORGS = ("acme", "globex")
 PLAN_TEXT = '{"fileType": "Plan"}'  # content only: seeded records are never parsed
@@ -86,10 +90,9 @@ def seed(store: Store) -> dict[str, OrgSeeds]:
             mission.id, vehicle_id=vehicle.id, threshold=1e-3, **figures
         )
         submitted = queue_assessment(store, mission.id, threshold=1e-3, operator=org)
-        complete_assessment(
-            store, submitted.id, geometry={"type": "FeatureCollection", "features": []},
-            plot_png=PNG, **figures,
-        )  # fmt: skip
+        complete_assessment(store, submitted.id, **figures)
+        geometry = {"type": "FeatureCollection", "features": []}
+        save_artifacts(store, submitted.id, geometry=geometry, plot_png=PNG)
         flight = store.start_flight(vehicle.id, mission_id=mission.id)
         event = store.record_event(
             EventKind.CONNECTED, vehicle_id=vehicle.id, flight_id=flight.id, details={"n": 1}

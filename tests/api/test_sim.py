@@ -98,6 +98,12 @@ def test_a_hazard_reaches_the_stream_and_the_vehicle_events(linked):
     session = poll_until(lambda: service.session(vehicle), 15.0, "a vehicle session")
     assert session.assessed.wait(90.0), "no assessment stored"
     with httpx.Client(base_url=server.url, headers=acme, timeout=30) as client:
+        (assessment,) = client.get("/api/v1/assessments").json()["items"]
+        geometry = poll_until(
+            lambda: client.get(assessment["links"]["geometry"]).status_code == 200,
+            30.0, "the vehicle assessment's geometry",
+        )  # fmt: skip
+        assert geometry and assessment["vehicle_id"] == session.vehicle_id
         state = client.get(f"/api/v1/vehicles/{session.vehicle_id}").json()
         assert state["operator"] == "acme"  # assigned on discovery
         assert state["live"]["connected"] and state["live"]["mode"]
