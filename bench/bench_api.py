@@ -6,10 +6,16 @@ through ``POST /api/v1/assessments`` and times each from POST to ``done``, seeds
 events, then drives three routes at 1 and 32 concurrent clients (asyncio + httpx keep-alive
 connections): ``/healthz`` (the baseline), a stored assessment (``GET /api/v1/assessments/{id}``,
 its whole result document) and a list query (``GET /api/v1/events?vehicle_id=..&limit=50``).
-Each cell is bounded by a request count and a time limit.  Prints a table and writes
-``bench/results/api.json``.  Run from the project root:
+Each cell is bounded by a request count and a time limit.
 
-    python bench/bench_api.py [--requests 2000] [--seconds 20] [--missions a.plan b.waypoints]
+``--response N`` then measures what API load does to the hazard response: the simulator, the
+ground service and the API in this process (as ``serve`` runs them), ``N`` wind onsets to a
+verified gain set (``bench_response.trial``) without load and again while a subprocess drives
+the API with 32 clients.  Prints tables and writes ``bench/results/api.json``.  Run from the
+project root:
+
+    python bench/bench_api.py [--requests 2000] [--seconds 20] [--missions a.plan ...]
+                              [--response 10]
 """
 
 from __future__ import annotations
@@ -27,9 +33,23 @@ from pathlib import Path
 
 import httpx
 import numpy as np
+from bench_response import HOME, MISSION, SERVICE_SYSID, trial  # scripts run from bench/
+from timing import stats
 
+from prreach_gcs.api import create_app
+from prreach_gcs.api.server import ApiServer
+from prreach_gcs.engine.dynamics import Cause
+from prreach_gcs.link import CommandClient, MavlinkEndpoint, MissionClient, ParamClient, wait_for
+from prreach_gcs.maps.registry import load_map
+from prreach_gcs.mission import load_mission
+from prreach_gcs.service.assessment import AssessmentConfig
+from prreach_gcs.service.convert import link_items_from_mission
+from prreach_gcs.service.fleet import GroundFleet
+from prreach_gcs.service.server import SWITCH_INTERVAL_S, GroundService
+from prreach_gcs.service.vehicle import ServiceConfig
 from prreach_gcs.store import EventKind, create_store
 from prreach_gcs.store.access import create_token
+from sim.harness import running_sim
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = sorted(p for p in (ROOT / "missions").iterdir() if p.suffix in (".plan", ".waypoints"))
@@ -119,6 +139,81 @@ async def drive(url: str, headers: dict, clients: int, requests: int, seconds: f
     }
 
 
+def generate_load(urls: list[str], token: str, clients: int, seconds: float) -> None:
+    """Drive ``urls`` round robin with ``clients`` clients for ``seconds`` (a subprocess)."""
+
+    async def run() -> None:
+        headers = {"Authorization": f"Bearer {token}"}
+        deadline = time.monotonic() + seconds
+        async with httpx.AsyncClient(headers=headers, timeout=30) as client:
+
+            async def worker(offset: int) -> None:
+                n = offset
+                while time.monotonic() < deadline:
+                    await client.get(urls[n % len(urls)])
+                    n += 1
+
+            await asyncio.gather(*(worker(i) for i in range(clients)))
+
+    asyncio.run(run())
+
+
+def response_under_load(trials: int, clients: int) -> dict:
+    """Wind onset -> verified gain set, without and with API load on the same process."""
+    sys.setswitchinterval(SWITCH_INTERVAL_S)  # as ``prreach-gcs serve`` does
+    config = ServiceConfig(assessment=AssessmentConfig(period_steps=20, horizon=10))
+    with (
+        tempfile.TemporaryDirectory() as tmp,
+        running_sim(Path(tmp), extra_args=("--home", HOME)) as sim,
+    ):
+        store = create_store(f"sqlite:///{tmp}/response.db")
+        _, token = create_token(store, name="load", role="regulator")
+        vehicle = 1 + sim.instance
+        service = GroundService(
+            [f"udpin:127.0.0.1:{sim.ports['gcs_client']}"],
+            store=store, hazard_map=load_map("default"), config=config, sysid=SERVICE_SYSID,
+        ).start()  # fmt: skip
+        api = ApiServer(create_app(store=store, fleet=GroundFleet(service)), "127.0.0.1", 0)
+        api.start()
+        link = MavlinkEndpoint(
+            sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]), sysid=250, compid=190
+        )
+        try:
+            assert wait_for(link, lambda m: m.name == "HEARTBEAT", 15.0)
+            params, commands = ParamClient(link, vehicle), CommandClient(link, vehicle)
+            MissionClient(link, vehicle).upload(link_items_from_mission(load_mission(MISSION)))
+            while (session := service.session(vehicle)) is None:
+                time.sleep(0.1)
+            assert session.assessed.wait(120.0), "no assessment"
+            (assessment,) = store.assessments(vehicle_id=session.vehicle_id)
+            urls = [
+                f"{api.url}/api/v1/assessments/{assessment.id}",
+                f"{api.url}/api/v1/events?vehicle_id={session.vehicle_id}&limit=50",
+                f"{api.url}/api/v1/vehicles/{session.vehicle_id}",
+            ]
+            idle = [trial(Cause.WIND, session, params, commands)[0] for _ in range(trials)]
+            load = subprocess.Popen([sys.executable, __file__, "--generate", token,
+                                     str(clients), "3600", *urls])  # fmt: skip
+            try:
+                time.sleep(2.0)  # the load is on
+                loaded = [trial(Cause.WIND, session, params, commands)[0] for _ in range(trials)]
+            finally:
+                load.terminate()
+                load.wait(30)
+        finally:
+            link.close()
+            api.stop()
+            service.stop()
+            store.dispose()
+    without, under = stats(idle), stats(loaded)
+    return {
+        "clients": clients,
+        "without_load": without,
+        "under_load": under,
+        "median_ratio": under["median_ms"] / without["median_ms"],
+    }
+
+
 def seed_events(store, vehicle_id: int) -> None:
     for n in range(SEEDED_EVENTS):
         kind = EventKind.RISK_TO_GO if n % 2 else EventKind.HAZARD_DETECTED
@@ -131,7 +226,14 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=20.0, help="time limit per cell")
     parser.add_argument("--missions", nargs="*", type=Path, default=MISSIONS)
     parser.add_argument("--mission-timeout", type=float, default=600.0)
+    parser.add_argument("--response", type=int, default=0, metavar="N",
+                        help="N wind responses without and with API load (0: skip)")  # fmt: skip
+    parser.add_argument("--generate", nargs="+", help=argparse.SUPPRESS)  # the load subprocess
     args = parser.parse_args()
+    if args.generate:
+        token, clients, seconds, *urls = args.generate
+        generate_load(urls, token, int(clients), float(seconds))
+        return 0
     with tempfile.TemporaryDirectory() as tmp:
         db = f"sqlite:///{tmp}/bench.db"
         store = create_store(db)
@@ -166,13 +268,18 @@ def main() -> int:
         finally:
             server.terminate()
             server.wait(30)
+    response = response_under_load(args.response, max(CONCURRENCY)) if args.response else None
     report = {
         "benchmark": "REST API over loopback HTTP/1.1 (uvicorn, SQLite), server in its own process",
-        "targets": {"stored assessment p99 ms at 32 clients": 20},
+        "targets": {
+            "stored assessment p99 ms at 32 clients": 20,
+            "hazard response median under API load / without": 1.10,
+        },
         "machine": platform.platform(),
         "seeded_events": SEEDED_EVENTS,
         "load": load,
         "missions": missions,
+        "response_under_load": response,
     }
     baseline = {row["clients"]: row for row in load["/healthz"]}
     print(f"{'route':>18} {'clients':>7} {'n':>6} {'req/s':>8} {'p50 ms':>8} {'p99 ms':>8} "
@@ -186,6 +293,14 @@ def main() -> int:
     for m in missions:
         seconds = "-" if m["post_to_done_s"] is None else f"{m['post_to_done_s']:.1f}"
         print(f"{m['mission']:>40} {m['status']:>8} {m['verdict'] or '-':>8} {seconds:>15}")
+    if response is not None:
+        print(f"\n{'wind response':>18} {'n':>4} {'median ms':>10} {'p95 ms':>8} {'max ms':>8}")
+        for label in ("without_load", "under_load"):
+            row = response[label]
+            print(f"{label:>18} {row['n']:>4} {row['median_ms']:10.0f} {row['p95_ms']:8.0f} "
+                  f"{row['max_ms']:8.0f}")  # fmt: skip
+        print(f"{'median ratio':>18} {response['median_ratio']:.2f} "
+              f"({response['clients']} API clients)")  # fmt: skip
     out = ROOT / "bench" / "results" / "api.json"
     out.parent.mkdir(exist_ok=True)
     out.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
