@@ -50,18 +50,20 @@ FILE_FORMATS = ("plan", "wpl")
 
 
 class SubmissionError(ValueError):
-    """A submission cannot be assessed; ``file``, ``item`` and ``field`` say where."""
+    """A submission cannot be assessed.  ``str()`` is the whole one-line message; ``file``,
+    ``item`` and ``field`` say where, ``reason`` what."""
 
     def __init__(
         self,
-        message: str,
+        reason: str,
         *,
         file: str | None = None,
         item: int | None = None,
         field: str | None = None,
+        message: str | None = None,
     ) -> None:
-        super().__init__(message)
-        self.file, self.item, self.field = file, item, field
+        super().__init__(message or (reason if file is None else f"{file}: {reason}"))
+        self.reason, self.file, self.item, self.field = reason, file, item, field
 
 
 @dataclass(frozen=True)
@@ -115,7 +117,7 @@ def parse_request(request: AssessmentRequest) -> Mission:
         return parse_plan(request.content, source=request.name)
     except MissionFormatError as error:
         raise SubmissionError(
-            error.reason, file=error.source, item=error.item, field=error.field
+            error.reason, file=error.source, item=error.item, field=error.field, message=str(error)
         ) from error
     except MissionError as error:
         raise SubmissionError(str(error), file=request.name) from error

@@ -149,19 +149,8 @@ def _text(body: bytes, name: str) -> str:
 def _bad_mission(error: SubmissionError) -> ProblemError:
     where = {"file": error.file, "item": error.item, "field": error.field}
     return ProblemError(
-        422,
-        str(error) if error.file is None else _located(error),
-        errors=[{"location": "body", "message": str(error), **where}],
+        422, str(error), errors=[{"location": "body", "message": error.reason, **where}]
     )
-
-
-def _located(error: SubmissionError) -> str:
-    parts = [error.file or "mission"]
-    if error.item is not None:
-        parts.append(f"item {error.item}")
-    if error.field is not None:
-        parts.append(f"field {error.field!r}")
-    return f"{': '.join([parts[0], ', '.join(parts[1:])] if len(parts) > 1 else parts)}: {error}"
 
 
 @router.get("/{assessment_id}", summary="An assessment: status, verdict, risks, gain sets")
