@@ -1,9 +1,9 @@
-"""Parameters shared by the routes: record ids, page size and cursor, time range."""
+"""Parameters shared by the routes: record ids, and the window of a list (page size, cursor,
+time range)."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Annotated, Any, TypeVar
 
 from fastapi import Depends, Path, Query
@@ -14,16 +14,7 @@ from prreach_gcs.api.problems import ProblemError
 from prreach_gcs.api.schemas import Page
 from prreach_gcs.store import queries
 
-__all__ = [
-    "MAX_ID",
-    "MAX_PAGE_LIMIT",
-    "IdFilter",
-    "PageParams",
-    "PagingDep",
-    "RecordId",
-    "TimesDep",
-    "page_of",
-]
+__all__ = ["MAX_ID", "MAX_PAGE_LIMIT", "IdFilter", "RecordId", "WindowDep", "page_of"]
 
 MAX_PAGE_LIMIT = 500
 MAX_ID = 2**31 - 1  # ids are INTEGER columns: 32 bits on PostgreSQL
@@ -33,13 +24,7 @@ IdFilter = Annotated[int | None, Query(ge=1, le=MAX_ID)]
 Item = TypeVar("Item")
 
 
-@dataclass(frozen=True)
-class PageParams:
-    limit: int
-    before_id: int | None
-
-
-def paging(
+def window(
     settings: SettingsDep,
     limit: Annotated[
         int | None, Query(ge=1, le=MAX_PAGE_LIMIT, description="page size (default 50)")
@@ -48,7 +33,9 @@ def paging(
         str | None,
         Query(pattern=r"^[1-9][0-9]{0,9}$", description="`next_cursor` of the previous page"),
     ] = None,
-) -> PageParams:
+    since: Annotated[AwareDatetime | None, Query(description="from this time (inclusive)")] = None,
+    until: Annotated[AwareDatetime | None, Query(description="before this time")] = None,
+) -> queries.Window:
     before_id = None if cursor is None else int(cursor)
     if before_id is not None and before_id > MAX_ID:
         raise ProblemError(
@@ -56,18 +43,10 @@ def paging(
             "query.cursor: not a cursor this API gave",
             errors=[{"location": "query.cursor", "message": "not a cursor this API gave"}],
         )
-    return PageParams(limit or settings.page_limit, before_id)
+    return queries.Window(limit or settings.page_limit, before_id, since, until)
 
 
-def time_range(
-    since: Annotated[AwareDatetime | None, Query(description="from this time (inclusive)")] = None,
-    until: Annotated[AwareDatetime | None, Query(description="before this time")] = None,
-) -> queries.TimeRange:
-    return queries.TimeRange(since, until)
-
-
-PagingDep = Annotated[PageParams, Depends(paging)]
-TimesDep = Annotated[queries.TimeRange, Depends(time_range)]
+WindowDep = Annotated[queries.Window, Depends(window)]
 
 
 def page_of(page: queries.Page[Any], view: Callable[[Any], Item]) -> Page[Item]:

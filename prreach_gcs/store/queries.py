@@ -33,7 +33,7 @@ from prreach_gcs.store.store import NotFoundError, Store
 __all__ = [
     "Page",
     "Scope",
-    "TimeRange",
+    "Window",
     "active_gain_set",
     "find",
     "latest_event",
@@ -56,8 +56,12 @@ class Scope:
 
 
 @dataclass(frozen=True)
-class TimeRange:
-    since: datetime | None = None
+class Window:
+    """Which page of a list: ``limit`` rows with ids below ``before_id``, in a time range."""
+
+    limit: int
+    before_id: int | None = None
+    since: datetime | None = None  # inclusive
     until: datetime | None = None
 
 
@@ -120,10 +124,8 @@ def list_page(
     store: Store,
     model: type[Row],
     scope: Scope,
+    window: Window,
     *,
-    limit: int,
-    before_id: int | None = None,
-    times: TimeRange = TimeRange(),
     operator: str | None = None,
     vehicle_id: int | None = None,
     flight_id: int | None = None,
@@ -134,14 +136,15 @@ def list_page(
 ) -> Page[Row]:
     """One page of ``model``'s rows that ``scope`` may see, with the filters that apply to it."""
     table_id = model.id  # type: ignore[attr-defined]
-    query = scoped(select(model), model, scope).order_by(table_id.desc()).limit(limit + 1)
-    if before_id is not None:
-        query = query.where(table_id < before_id)
+    query = scoped(select(model), model, scope).order_by(table_id.desc())
+    query = query.limit(window.limit + 1)
+    if window.before_id is not None:
+        query = query.where(table_id < window.before_id)
     column = _TIME_COLUMN[model]
-    if times.since is not None:
-        query = query.where(column >= times.since)
-    if times.until is not None:
-        query = query.where(column < times.until)
+    if window.since is not None:
+        query = query.where(column >= window.since)
+    if window.until is not None:
+        query = query.where(column < window.until)
     query = _filters(query, model, operator, vehicle_id, flight_id, assessment_id)
     if verdict is not None:
         query = query.where(Assessment.verdict == verdict)
@@ -151,8 +154,8 @@ def list_page(
         query = query.where(Event.kind.in_(list(kinds)))
     with store.session() as session:
         rows = list(session.scalars(query))
-    more = len(rows) > limit
-    rows = rows[:limit]
+    more = len(rows) > window.limit
+    rows = rows[: window.limit]
     return Page(rows, rows[-1].id if more else None)  # type: ignore[attr-defined]
 
 

@@ -14,7 +14,7 @@ import anyio
 from fastapi import APIRouter, Query, Request, Response
 
 from prreach_gcs.api.deps import Caller, OperatorCaller, QueueDep, Reader, StoreDep
-from prreach_gcs.api.params import IdFilter, PagingDep, RecordId, TimesDep, page_of
+from prreach_gcs.api.params import IdFilter, RecordId, WindowDep, page_of
 from prreach_gcs.api.problems import ProblemError
 from prreach_gcs.api.schemas import (
     API_PREFIX,
@@ -52,8 +52,7 @@ MISSION_BODY = {
 def list_assessments(
     caller: Reader,
     store: StoreDep,
-    paging: PagingDep,
-    times: TimesDep,
+    window: WindowDep,
     operator: Annotated[
         str | None, Query(description="submitted by or for this organisation")
     ] = None,
@@ -65,9 +64,7 @@ def list_assessments(
         store,
         Assessment,
         caller.scope,
-        limit=paging.limit,
-        before_id=paging.before_id,
-        times=times,
+        window,
         operator=operator,
         vehicle_id=vehicle_id,
         verdict=verdict,

@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from prreach_gcs.api.deps import AuditReader, StoreDep
-from prreach_gcs.api.params import PagingDep, TimesDep, page_of
+from prreach_gcs.api.params import WindowDep, page_of
 from prreach_gcs.api.schemas import AuditEntryPublic, Page
 from prreach_gcs.store import AuditEntry
 from prreach_gcs.store.queries import list_page
@@ -17,17 +17,14 @@ router = APIRouter(prefix="/audit", tags=["audit"])
 def list_audit(
     caller: AuditReader,
     store: StoreDep,
-    paging: PagingDep,
-    times: TimesDep,
+    window: WindowDep,
     operator: str | None = None,
 ) -> Page[AuditEntryPublic]:
     page = list_page(
         store,
         AuditEntry,
         caller.scope,
-        limit=paging.limit,
-        before_id=paging.before_id,
-        times=times,
+        window,
         operator=operator,
     )
     return page_of(page, AuditEntryPublic.model_validate)

@@ -16,7 +16,7 @@ from fastapi import APIRouter, Header, Query, Request
 from sse_starlette import EventSourceResponse, ServerSentEvent
 
 from prreach_gcs.api.deps import Caller, Reader, SettingsDep, StoreDep
-from prreach_gcs.api.params import MAX_ID, IdFilter, PagingDep, TimesDep, page_of
+from prreach_gcs.api.params import MAX_ID, IdFilter, WindowDep, page_of
 from prreach_gcs.api.schemas import EventPublic, Page
 from prreach_gcs.api.views import event_view
 from prreach_gcs.store import Event, EventKind, Store
@@ -24,25 +24,23 @@ from prreach_gcs.store.access import authenticate_id
 from prreach_gcs.store.queries import latest_event_id, list_page, tail_events
 
 router = APIRouter(prefix="/events", tags=["events"])
+KindsFilter = Annotated[list[EventKind] | None, Query(description="only these kinds")]
 
 
 @router.get("", summary="Events, newest first")
 def list_events(
     caller: Reader,
     store: StoreDep,
-    paging: PagingDep,
-    times: TimesDep,
+    window: WindowDep,
     vehicle_id: IdFilter = None,
     flight_id: IdFilter = None,
-    kind: Annotated[list[EventKind] | None, Query(description="only these kinds")] = None,
+    kind: KindsFilter = None,
 ) -> Page[EventPublic]:
     page = list_page(
         store,
         Event,
         caller.scope,
-        limit=paging.limit,
-        before_id=paging.before_id,
-        times=times,
+        window,
         vehicle_id=vehicle_id,
         flight_id=flight_id,
         kinds=kind,

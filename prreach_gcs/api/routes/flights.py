@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from prreach_gcs.api.deps import Reader, StoreDep
-from prreach_gcs.api.params import IdFilter, PagingDep, RecordId, TimesDep, page_of
+from prreach_gcs.api.params import IdFilter, RecordId, WindowDep, page_of
 from prreach_gcs.api.schemas import FlightPublic, Page
 from prreach_gcs.api.views import flight_view
 from prreach_gcs.store import Flight
@@ -18,8 +18,7 @@ router = APIRouter(prefix="/flights", tags=["flights"])
 def list_flights(
     caller: Reader,
     store: StoreDep,
-    paging: PagingDep,
-    times: TimesDep,
+    window: WindowDep,
     vehicle_id: IdFilter = None,
     operator: str | None = None,
 ) -> Page[FlightPublic]:
@@ -27,9 +26,7 @@ def list_flights(
         store,
         Flight,
         caller.scope,
-        limit=paging.limit,
-        before_id=paging.before_id,
-        times=times,
+        window,
         vehicle_id=vehicle_id,
         operator=operator,
     )

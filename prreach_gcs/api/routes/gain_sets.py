@@ -6,7 +6,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from prreach_gcs.api.deps import Reader, StoreDep
-from prreach_gcs.api.params import IdFilter, PagingDep, RecordId, TimesDep, page_of
+from prreach_gcs.api.params import IdFilter, RecordId, WindowDep, page_of
 from prreach_gcs.api.schemas import GainSetDetail, GainSetSummary, Page
 from prreach_gcs.api.views import gain_set_detail, gain_set_summary
 from prreach_gcs.store import GainSet
@@ -19,8 +19,7 @@ router = APIRouter(prefix="/gain-sets", tags=["gain sets"])
 def list_gain_sets(
     caller: Reader,
     store: StoreDep,
-    paging: PagingDep,
-    times: TimesDep,
+    window: WindowDep,
     vehicle_id: IdFilter = None,
     flight_id: IdFilter = None,
     assessment_id: IdFilter = None,
@@ -30,9 +29,7 @@ def list_gain_sets(
         store,
         GainSet,
         caller.scope,
-        limit=paging.limit,
-        before_id=paging.before_id,
-        times=times,
+        window,
         vehicle_id=vehicle_id,
         flight_id=flight_id,
         assessment_id=assessment_id,

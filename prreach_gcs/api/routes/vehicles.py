@@ -7,8 +7,9 @@ from typing import Annotated
 from fastapi import APIRouter, Query, Request
 
 from prreach_gcs.api.deps import AdminCaller, FleetDep, OperatorCaller, Reader, StoreDep
-from prreach_gcs.api.params import IdFilter, PagingDep, RecordId, TimesDep, page_of
+from prreach_gcs.api.params import IdFilter, RecordId, WindowDep, page_of
 from prreach_gcs.api.problems import ProblemError
+from prreach_gcs.api.routes.events import KindsFilter, list_events
 from prreach_gcs.api.schemas import (
     ArmThreshold,
     EventPublic,
@@ -16,8 +17,8 @@ from prreach_gcs.api.schemas import (
     VehicleOwner,
     VehiclePublic,
 )
-from prreach_gcs.api.views import event_view, vehicle_view
-from prreach_gcs.store import Event, EventKind, Vehicle
+from prreach_gcs.api.views import vehicle_view
+from prreach_gcs.store import Vehicle
 from prreach_gcs.store.access import assign_vehicle
 from prreach_gcs.store.queries import find, list_page
 
@@ -29,15 +30,14 @@ def list_vehicles(
     caller: Reader,
     store: StoreDep,
     fleet: FleetDep,
-    paging: PagingDep,
+    window: WindowDep,
     operator: Annotated[str | None, Query(description="only this organisation's")] = None,
 ) -> Page[VehiclePublic]:
     page = list_page(
         store,
         Vehicle,
         caller.scope,
-        limit=paging.limit,
-        before_id=paging.before_id,
+        window,
         operator=operator,
     )
     return page_of(page, lambda vehicle: vehicle_view(vehicle, store, fleet))
@@ -55,24 +55,12 @@ def vehicle_events(
     vehicle_id: RecordId,
     caller: Reader,
     store: StoreDep,
-    paging: PagingDep,
-    times: TimesDep,
-    kind: Annotated[list[EventKind] | None, Query(description="only these kinds")] = None,
+    window: WindowDep,
+    kind: KindsFilter = None,
     flight_id: IdFilter = None,
 ) -> Page[EventPublic]:
-    find(store, Vehicle, vehicle_id, caller.scope)
-    page = list_page(
-        store,
-        Event,
-        caller.scope,
-        limit=paging.limit,
-        before_id=paging.before_id,
-        times=times,
-        vehicle_id=vehicle_id,
-        flight_id=flight_id,
-        kinds=kind,
-    )
-    return page_of(page, event_view)
+    find(store, Vehicle, vehicle_id, caller.scope)  # 404 for another organisation's
+    return list_events(caller, store, window, vehicle_id, flight_id, kind)
 
 
 def _not_linked(vehicle_id: int) -> ProblemError:
