@@ -61,8 +61,9 @@ def create_app(
     app.include_router(api_router, prefix=API_PREFIX, responses=ERROR_RESPONSES)
     _mount_docs(app)
     app.openapi = lambda: _openapi(app)  # type: ignore[method-assign]
-    app.add_middleware(AuditLog, store=store, prefix=API_PREFIX)
+    # The last added is the outermost: the audit log sees the body limit's 413 too.
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(AuditLog, store=store, prefix=API_PREFIX)
     if settings.web_dir is not None:
         # The dashboard (top-level web/), last so that every API route matches first.
         app.mount("/", StaticFiles(directory=settings.web_dir, html=True), name="web")

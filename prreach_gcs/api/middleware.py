@@ -87,18 +87,20 @@ class AuditLog:
         ):
             await self.app(scope, receive, send)
             return
-        status = 500
+        recorded = False
 
         async def watched(message: Message) -> None:
-            nonlocal status
-            if message["type"] == "http.response.start":
-                status = message["status"]
+            nonlocal recorded
+            if message["type"] == "http.response.start" and not recorded:
+                recorded = True  # before the caller hears the answer: the record leads
+                await anyio.to_thread.run_sync(self._record, scope, message["status"])
             await send(message)
 
         try:
             await self.app(scope, receive, watched)
         finally:
-            await anyio.to_thread.run_sync(self._record, scope, status)
+            if not recorded:  # the app raised before answering (the caller gets a 500)
+                await anyio.to_thread.run_sync(self._record, scope, 500)
 
     def _record(self, scope: Scope, status: int) -> None:
         state: dict[str, Any] = scope.get("state", {})

@@ -176,6 +176,9 @@ def test_wrong_content_type_is_415_and_big_bodies_413(api, acme):
                          headers={"content-type": "text/plain"})  # fmt: skip
     assert streamed.status_code == 413
     assert "1048576 bytes" in streamed.json()["detail"]
+    with api.client(api.token("regulator")) as client:
+        audit = client.get("/api/v1/audit", params={"limit": 2}).json()["items"]
+    assert [entry["status_code"] for entry in audit] == [413, 413]
 
 
 def test_garbage_never_gets_a_500(acme):
