@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
 import platform
 import socket
@@ -120,7 +121,11 @@ async def drive(url: str, headers: dict, clients: int, requests: int, seconds: f
             while remaining > 0 and time.monotonic() < deadline:
                 remaining -= 1
                 started = time.perf_counter()
-                response = await client.get(url)
+                try:
+                    response = await client.get(url)
+                except httpx.TransportError:  # a dropped connection counts, and is retried
+                    errors += 1
+                    continue
                 latencies.append(time.perf_counter() - started)
                 errors += response.status_code != 200
 
@@ -150,7 +155,8 @@ def generate_load(urls: list[str], token: str, clients: int, seconds: float) -> 
             async def worker(offset: int) -> None:
                 n = offset
                 while time.monotonic() < deadline:
-                    await client.get(urls[n % len(urls)])
+                    with contextlib.suppress(httpx.TransportError):
+                        await client.get(urls[n % len(urls)])
                     n += 1
 
             await asyncio.gather(*(worker(i) for i in range(clients)))
@@ -282,12 +288,13 @@ def main() -> int:
         "response_under_load": response,
     }
     baseline = {row["clients"]: row for row in load["/healthz"]}
-    print(f"{'route':>18} {'clients':>7} {'n':>6} {'req/s':>8} {'p50 ms':>8} {'p99 ms':>8} "
-          f"{'vs /healthz req/s':>18}")  # fmt: skip
+    print(f"{'route':>18} {'clients':>7} {'n':>6} {'errors':>6} {'req/s':>8} {'p50 ms':>8} "
+          f"{'p99 ms':>8} {'vs /healthz req/s':>18}")  # fmt: skip
     for route, rows in load.items():
         for row in rows:
             ratio = row["requests_per_s"] / baseline[row["clients"]]["requests_per_s"]
-            print(f"{route:>18} {row['clients']:>7} {row['n']:>6} {row['requests_per_s']:8.0f} "
+            print(f"{route:>18} {row['clients']:>7} {row['n']:>6} {row['errors']:>6} "
+                  f"{row['requests_per_s']:8.0f} "
                   f"{row['p50_ms']:8.2f} {row['p99_ms']:8.2f} {ratio:18.2f}")  # fmt: skip
     print(f"\n{'mission':>40} {'status':>8} {'verdict':>8} {'POST to done s':>15}")
     for m in missions:

@@ -13,6 +13,7 @@ from prreach_gcs.api.app import create_app
 from prreach_gcs.api.settings import ApiSettings
 from prreach_gcs.service.fleet import GroundFleet
 from prreach_gcs.service.jobs import AssessmentQueue
+from prreach_gcs.service.plot import assessment_png
 from prreach_gcs.service.server import GroundService
 from prreach_gcs.store import Store
 
@@ -89,6 +90,6 @@ def service_api(
     host, port = parse_address(address)
     settings = ApiSettings(default_map=map_name)
     fleet = None if service is None else GroundFleet(service)
-    queue = AssessmentQueue(store)
+    queue = AssessmentQueue(store, render_png=assessment_png)
     app = create_app(settings, store=store, fleet=fleet, queue=queue)
     return ApiServer(app, host, port, on_stop=[queue.close])

@@ -20,6 +20,7 @@ from prreach_gcs.maps.errors import MapDataError
 from prreach_gcs.maps.registry import load_map
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.hazards import HazardConfig
+from prreach_gcs.service.plot import assessment_png
 from prreach_gcs.service.server import DEFAULT_URL, SWITCH_INTERVAL_S, GroundService
 from prreach_gcs.service.vehicle import ServiceConfig
 from prreach_gcs.store import DEFAULT_URL as DEFAULT_DB
@@ -107,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
                 config=config,
                 sysid=args.sysid,
                 operator=args.operator,
+                render_png=assessment_png,
             )
         http = None if args.http == "none" else service_api(args.http, store, service, args.map)
     except (MapDataError, ValueError, OSError) as error:

@@ -1,9 +1,13 @@
 """What an assessment looks like: GeoJSON (RFC 7946, WGS84 longitude/latitude) of the
-mission's route and every window's reach-set footprints per hazard cause, and a PNG plot."""
+mission's route and every window's reach-set footprints per hazard cause, and a PNG plot.
+
+The plot comes from a :data:`PngRenderer` the caller passes in: drawing belongs to the layer
+above the service (matplotlib), which the composition root (``serve``) hands down.
+"""
 
 from __future__ import annotations
 
-import io
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -13,27 +17,28 @@ from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.service.assessment import MissionAssessment
 
-__all__ = ["Artifacts", "assessment_artifacts", "assessment_geojson"]
+__all__ = ["Artifacts", "PngRenderer", "assessment_artifacts", "assessment_geojson"]
 
 DECIMALS = 7  # ~1 cm
+
+
+PngRenderer = Callable[[MissionAssessment, NamedMap], bytes]
 
 
 @dataclass(frozen=True)
 class Artifacts:
     geometry: dict[str, Any]  # GeoJSON FeatureCollection
-    plot_png: bytes
+    plot_png: bytes | None  # None when no renderer was given
 
 
-def assessment_artifacts(assessment: MissionAssessment, named: NamedMap) -> Artifacts:
+def assessment_artifacts(
+    assessment: MissionAssessment, named: NamedMap, render_png: PngRenderer | None
+) -> Artifacts:
     """GeoJSON and plot of ``assessment`` over map ``named`` (which must have a frame)."""
-    from prreach_gcs.service.plot import plot_assessment  # matplotlib only when drawing
-
     if named.frame is None:
         raise ValueError(f"map {named.name!r} has no geographic frame")
-    outcome = assessment.config.primary_outcome
-    png = io.BytesIO()
-    plot_assessment(assessment, named.maps[outcome], png, outcome=outcome)
-    return Artifacts(assessment_geojson(assessment, named.frame), png.getvalue())
+    png = None if render_png is None else render_png(assessment, named)
+    return Artifacts(assessment_geojson(assessment, named.frame), png)
 
 
 def assessment_geojson(assessment: MissionAssessment, frame: LocalFrame) -> dict[str, Any]:

@@ -28,7 +28,7 @@ from prreach_gcs.mission import (
     parse_wpl,
 )
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
-from prreach_gcs.service.geometry import Artifacts, assessment_artifacts
+from prreach_gcs.service.geometry import Artifacts, PngRenderer, assessment_artifacts
 from prreach_gcs.service.records import complete_submission
 from prreach_gcs.store import Assessment, AssessmentStatus, Store
 from prreach_gcs.store.submissions import queue_assessment, set_assessment_status
@@ -128,9 +128,12 @@ def _map(name: str) -> NamedMap:
     return load_map(name)  # once per worker process
 
 
-def run_assessment(request: AssessmentRequest) -> tuple[MissionAssessment, Artifacts]:
+def run_assessment(
+    request: AssessmentRequest, render_png: PngRenderer | None
+) -> tuple[MissionAssessment, Artifacts]:
     """The whole assessment of ``request`` (what ``prreach-gcs assess`` computes), with its
-    GeoJSON and plot; runs in a worker process."""
+    GeoJSON and plot; runs in a worker process (``render_png`` must pickle: a module-level
+    function)."""
     named = _map(request.map_name)
     if named.frame is None:
         raise SubmissionError(f"map {request.map_name!r} has no geographic frame")
@@ -138,14 +141,22 @@ def run_assessment(request: AssessmentRequest) -> tuple[MissionAssessment, Artif
     assessment = assess_mission(
         mission, named.maps, named.frame, config=request.config, map_name=named.name
     )
-    return assessment, assessment_artifacts(assessment, named)
+    return assessment, assessment_artifacts(assessment, named, render_png)
 
 
 class AssessmentQueue:
-    """Runs submissions on ``workers`` processes; :meth:`close` fails what never ran."""
+    """Runs submissions on ``workers`` processes; :meth:`close` fails what never ran.
+    ``render_png`` draws each assessment's plot (none stored without it)."""
 
-    def __init__(self, store: Store, *, workers: int = 1, pool: Executor | None = None) -> None:
-        self.store = store
+    def __init__(
+        self,
+        store: Store,
+        *,
+        render_png: PngRenderer | None = None,
+        workers: int = 1,
+        pool: Executor | None = None,
+    ) -> None:
+        self.store, self.render_png = store, render_png
         # spawn, not fork: the service process has link and HTTP threads a fork would copy
         # mid-flight.
         context = multiprocessing.get_context("spawn")
@@ -173,7 +184,9 @@ class AssessmentQueue:
     def _run(self, assessment_id: int, request: AssessmentRequest) -> None:
         self._write(set_assessment_status, assessment_id, AssessmentStatus.RUNNING)
         try:
-            assessment, artifacts = self._pool.submit(run_assessment, request).result()
+            assessment, artifacts = self._pool.submit(
+                run_assessment, request, self.render_png
+            ).result()
         except Exception as error:  # any failure is the submission's outcome, not a crash
             log.warning("assessment %d failed: %s", assessment_id, error)
             self._write(set_assessment_status, assessment_id, AssessmentStatus.FAILED,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
@@ -10,9 +11,10 @@ from matplotlib.patches import Polygon
 
 from prreach_gcs.engine.hazard import Bounds, HazardMap
 from prreach_gcs.maps.plot import draw_map, to_plot_xy
+from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.service.assessment import MissionAssessment
 
-__all__ = ["plot_assessment"]
+__all__ = ["assessment_png", "plot_assessment"]
 
 CAUSE_COLOURS = {"rotor": "tab:blue", "sensor": "tab:green", "wind": "tab:cyan"}
 
@@ -20,7 +22,7 @@ CAUSE_COLOURS = {"rotor": "tab:blue", "sensor": "tab:green", "wind": "tab:cyan"}
 def plot_assessment(
     assessment: MissionAssessment,
     hazard_map: HazardMap,
-    path: str | Path,
+    path: str | Path | io.BytesIO,
     *,
     outcome: str,
     units: str = "m",
@@ -69,3 +71,11 @@ def _view(assessment: MissionAssessment, hazard_map: HazardMap) -> Bounds:
     low, high = points.min(axis=0), points.max(axis=0)
     pad = max(50.0, 0.15 * float((high - low).max()))
     return (low[0] - pad, high[0] + pad, low[1] - pad, high[1] + pad)
+
+
+def assessment_png(assessment: MissionAssessment, named: NamedMap) -> bytes:
+    """The PNG of :func:`plot_assessment` over the primary outcome's map of ``named``."""
+    outcome = assessment.config.primary_outcome
+    out = io.BytesIO()
+    plot_assessment(assessment, named.maps[outcome], out, outcome=outcome)
+    return out.getvalue()

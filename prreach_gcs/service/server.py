@@ -15,6 +15,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 from prreach_gcs.link import LinkRouter, MavlinkEndpoint
 from prreach_gcs.maps.registry import NamedMap
+from prreach_gcs.service.geometry import PngRenderer
 from prreach_gcs.service.vehicle import ServiceConfig, VehicleSession
 from prreach_gcs.store import Store
 from prreach_gcs.store.access import assign_vehicle
@@ -60,9 +61,11 @@ class GroundService:
         compid: int = 190,
         workers: int = 2,
         operator: str | None = None,
+        render_png: PngRenderer | None = None,
     ) -> None:
         self.store, self.map = store, hazard_map
         self.operator = operator  # the organisation its newly heard vehicles are assigned to
+        self.render_png = render_png
         self.config = config or ServiceConfig()
         self.sysid = sysid
         self.solver_pool = ThreadPoolExecutor(workers, thread_name_prefix="prr-solve")
@@ -131,6 +134,7 @@ class GroundService:
                 hazard_map=self.map,
                 solver_pool=self.solver_pool,
                 config=self.config,
+                render_png=self.render_png,
             ).start()
             if self.operator is not None:
                 assign_vehicle(self.store, self.sessions[key].vehicle_id, self.operator)

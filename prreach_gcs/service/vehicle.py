@@ -40,7 +40,7 @@ from prreach_gcs.mission import Home, Mission, MissionError, format_plan
 from prreach_gcs.service.arm import arm_decision
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
 from prreach_gcs.service.convert import mission_from_link_items
-from prreach_gcs.service.geometry import assessment_artifacts
+from prreach_gcs.service.geometry import PngRenderer, assessment_artifacts
 from prreach_gcs.service.hazards import HazardChange, HazardConfig, HazardDetector
 from prreach_gcs.service.online import OnlinePlanner
 from prreach_gcs.service.records import save_artifacts_of, save_assessment
@@ -102,6 +102,7 @@ class VehicleSession:
         solver_pool: Executor,
         config: ServiceConfig | None = None,
         clock: Callable[[], float] = time.monotonic,
+        render_png: PngRenderer | None = None,
     ) -> None:
         if hazard_map.frame is None:
             raise ValueError(f"map {hazard_map.name!r} has no geographic frame")
@@ -109,6 +110,7 @@ class VehicleSession:
         self.map, self.frame = hazard_map, hazard_map.frame
         self.config = config or ServiceConfig()
         self.clock, self.solver_pool = clock, solver_pool
+        self.render_png = render_png  # the plot of each assessment, if given
         self.vehicle_id = store.upsert_vehicle(key, system_id=sysid).id
         self.detector = HazardDetector(self.config.hazards, clock=clock)
         self.home: Home | None = None
@@ -364,7 +366,9 @@ class VehicleSession:
         self.assessed.set()
         # After the figures: drawing takes a while, and the API's links need it only later.
         save_artifacts_of(
-            self.store, saved.assessment.id, assessment_artifacts(assessment, self.map)
+            self.store,
+            saved.assessment.id,
+            assessment_artifacts(assessment, self.map, self.render_png),
         )
 
     def _responder(

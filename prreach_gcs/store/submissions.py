@@ -40,7 +40,7 @@ class AssessmentArtifacts(Base):
 
     assessment_id: Mapped[int] = mapped_column(ForeignKey("assessments.id"), primary_key=True)
     geometry: Mapped[dict[str, Any]] = mapped_column(JSONType)
-    plot_png: Mapped[bytes] = mapped_column(LargeBinary)
+    plot_png: Mapped[bytes | None] = mapped_column(LargeBinary)
 
 
 def queue_assessment(
@@ -96,7 +96,7 @@ def complete_assessment(
 
 
 def save_artifacts(
-    store: Store, assessment_id: int, *, geometry: dict[str, Any], plot_png: bytes
+    store: Store, assessment_id: int, *, geometry: dict[str, Any], plot_png: bytes | None
 ) -> AssessmentArtifacts:
     """Keep (or replace) what assessment ``assessment_id`` looks like."""
     with store.session() as session:

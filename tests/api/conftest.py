@@ -20,6 +20,7 @@ from prreach_gcs.api import ApiSettings, create_app
 from prreach_gcs.api.server import ApiServer
 from prreach_gcs.service.fleet import LiveState
 from prreach_gcs.service.jobs import AssessmentQueue
+from prreach_gcs.service.plot import assessment_png
 from prreach_gcs.store import EventKind, GainOrigin, RiskRow, Store
 from prreach_gcs.store.access import assign_vehicle, create_token
 from prreach_gcs.store.submissions import (
@@ -139,7 +140,7 @@ def api(request, db_opener, tmp_path_factory) -> Iterator[Api]:
     with db_opener(request.param, tmp_path_factory.mktemp("api")) as open_store:
         store = open_store()
         fleet = RecordingFleet()
-        queue = AssessmentQueue(store)
+        queue = AssessmentQueue(store, render_png=assessment_png)
         app = create_app(ApiSettings(), store=store, fleet=fleet, queue=queue)
         server = ApiServer(app, "127.0.0.1", 0).start()
         try:

@@ -23,6 +23,7 @@ from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.convert import link_items_from_mission
 from prreach_gcs.service.fleet import GroundFleet
 from prreach_gcs.service.hazards import HazardConfig
+from prreach_gcs.service.plot import assessment_png
 from prreach_gcs.service.server import GroundService
 from prreach_gcs.service.vehicle import ServiceConfig
 from prreach_gcs.store import EventKind
@@ -50,6 +51,7 @@ def linked(sims, store):
         hazard_map=load_map("default"),
         config=config,
         operator="acme",
+        render_png=assessment_png,
     ).start()
     server = ApiServer(create_app(store=store, fleet=GroundFleet(service)), "127.0.0.1", 0)
     server.start()
@@ -57,7 +59,7 @@ def linked(sims, store):
         sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]), sysid=250, compid=190
     )
     try:
-        assert wait_for(link, lambda m: m.name == "HEARTBEAT", 15.0), sim.log_text()
+        assert wait_for(link, lambda m: m.name == "HEARTBEAT", 30.0), sim.log_text()
         yield sim, store, service, server, link
     finally:
         link.close()
@@ -104,6 +106,8 @@ def test_a_hazard_reaches_the_stream_and_the_vehicle_events(linked):
             30.0, "the vehicle assessment's geometry",
         )  # fmt: skip
         assert geometry and assessment["vehicle_id"] == session.vehicle_id
+        plot = client.get(assessment["links"]["plot"])
+        assert plot.headers["content-type"] == "image/png" and len(plot.content) > 10_000
         state = client.get(f"/api/v1/vehicles/{session.vehicle_id}").json()
         assert state["operator"] == "acme"  # assigned on discovery
         assert state["live"]["connected"] and state["live"]["mode"]

@@ -180,4 +180,7 @@ def get_geometry(assessment_id: RecordId, caller: Reader, store: StoreDep) -> Re
     responses={200: {"content": {"image/png": {}}}},
 )
 def get_plot(assessment_id: RecordId, caller: Reader, store: StoreDep) -> Response:
-    return Response(_artifacts(store, assessment_id, caller).plot_png, media_type="image/png")
+    png = _artifacts(store, assessment_id, caller).plot_png
+    if png is None:
+        raise ProblemError(404, f"assessment {assessment_id} has no plot (none was drawn)")
+    return Response(png, media_type="image/png")
