@@ -83,12 +83,10 @@ class ApiServer:
             close()
 
 
-def service_api(
-    address: str, store: Store, service: GroundService | None, map_name: str
-) -> ApiServer:
+def service_api(address: str, store: Store, service: GroundService | None) -> ApiServer:
     """The API of ``serve``: over ``store``, with ``service``'s vehicles live when it runs."""
     host, port = parse_address(address)
-    settings = ApiSettings(default_map=map_name)
+    settings = ApiSettings()
     fleet = None if service is None else GroundFleet(service)
     queue = AssessmentQueue(store, render_png=assessment_png)
     app = create_app(settings, store=store, fleet=fleet, queue=queue)

@@ -14,11 +14,11 @@ class ApiSettings(BaseModel):
 
     model_config = ConfigDict(frozen=True)
 
-    max_body_bytes: int = Field(1_048_576, gt=0, description="413 above this request body size")
-    page_limit: int = Field(50, gt=0, description="list page size when no limit is given")
-    max_page_limit: int = Field(500, gt=0)
-    stream_poll_s: float = Field(0.2, gt=0, description="how often the event stream looks")
-    stream_ping_s: float = Field(15.0, gt=0, description="SSE keep-alive comment interval")
-    default_map: str = Field("default", description="hazard map of API assessments")
+    max_body_bytes: int = Field(
+        default=1_048_576, gt=0, description="413 above this request body size"
+    )
+    page_limit: int = Field(default=50, gt=0, description="list page size when no limit is given")
+    stream_poll_s: float = Field(default=0.2, gt=0, description="how often the event stream looks")
+    stream_ping_s: float = Field(default=15.0, gt=0, description="SSE keep-alive comment interval")
     # The dashboard's static files, served at "/" when set (top-level web/ folder).
     web_dir: Path | None = None

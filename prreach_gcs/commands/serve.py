@@ -110,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
                 operator=args.operator,
                 render_png=assessment_png,
             )
-        http = None if args.http == "none" else service_api(args.http, store, service, args.map)
+        http = None if args.http == "none" else service_api(args.http, store, service)
     except (MapDataError, ValueError, OSError) as error:
         print(f"prreach-gcs serve: error: {error}", file=sys.stderr)
         return 2

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, TypeVar, cast
 
 from sqlalchemy import ColumnElement, Select, or_, select, text
 
@@ -71,7 +71,7 @@ class Page(Generic[T]):
     next_before_id: int | None  # pass as ``before_id`` for the next page; None at the end
 
 
-def _org_vehicles(operator: str) -> Select[tuple[int]]:
+def _org_vehicles(operator: str) -> Select[Any]:
     return select(Vehicle.id).where(Vehicle.operator == operator)
 
 
@@ -92,8 +92,13 @@ def _visible(model: type[Base], operator: str) -> ColumnElement[bool]:
     if model is AuditEntry:
         return AuditEntry.operator == operator
     if model in (Event, Flight):
-        return model.vehicle_id.in_(_org_vehicles(operator))  # type: ignore[attr-defined]
+        vehicle_id: ColumnElement[int] = cast(Any, model).vehicle_id
+        return vehicle_id.in_(_org_vehicles(operator))
     raise TypeError(f"no organisation rule for {model.__name__}")
+
+
+def _id(model: type[Base]) -> Any:
+    return cast(Any, model).id  # every table here has an integer primary key ``id``
 
 
 def scoped(query: Select[Any], model: type[Base], scope: Scope) -> Select[Any]:
@@ -112,9 +117,9 @@ _TIME_COLUMN = {
 
 def find(store: Store, model: type[Row], row_id: int, scope: Scope) -> Row:
     """Row ``row_id`` of ``model`` if ``scope`` may see it, else :class:`NotFoundError`."""
-    query = scoped(select(model).where(model.id == row_id), model, scope)  # type: ignore[attr-defined]
+    query = scoped(select(model).where(_id(model) == row_id), model, scope)
     with store.session() as session:
-        row = session.scalars(query).one_or_none()
+        row: Row | None = session.scalars(query).one_or_none()
     if row is None:
         raise NotFoundError(f"no {model.__tablename__.rstrip('s').replace('_', ' ')} {row_id}")
     return row
@@ -135,7 +140,7 @@ def list_page(
     kinds: Sequence[EventKind] | None = None,
 ) -> Page[Row]:
     """One page of ``model``'s rows that ``scope`` may see, with the filters that apply to it."""
-    table_id = model.id  # type: ignore[attr-defined]
+    table_id = _id(model)
     query = scoped(select(model), model, scope).order_by(table_id.desc())
     query = query.limit(window.limit + 1)
     if window.before_id is not None:
@@ -156,7 +161,7 @@ def list_page(
         rows = list(session.scalars(query))
     more = len(rows) > window.limit
     rows = rows[: window.limit]
-    return Page(rows, rows[-1].id if more else None)  # type: ignore[attr-defined]
+    return Page(rows, cast(Any, rows[-1]).id if more else None)
 
 
 def _filters(

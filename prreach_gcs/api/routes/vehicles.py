@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request
 
@@ -67,7 +67,9 @@ def _not_linked(vehicle_id: int) -> ProblemError:
     return ProblemError(409, f"vehicle {vehicle_id} has no link to this service (is it connected?)")
 
 
-NOT_LINKED = {409: {"description": "no link of this service serves the vehicle"}}
+NOT_LINKED: dict[int | str, dict[str, Any]] = {
+    409: {"description": "no link of this service serves the vehicle"}
+}
 
 
 @router.put(
