@@ -63,6 +63,9 @@ def test_assessment_detail_has_figures_table_gain_sets_and_links(api, acme):
     assert {"leg": 0, "cause": "wind", "outcome": "person", "risk": 1e-5} in detail["risks"]
     assert [g["id"] for g in detail["gain_sets"]] == [seeds.gain_set]
     assert detail["links"]["geometry"] == f"/api/v1/assessments/{seeds.assessment}/geometry"
+    assert detail["artifacts_ready"] is False  # seeded without geometry or plot
+    assert acme.get(detail["links"]["geometry"]).status_code == 404
+    assert acme.get(f"/api/v1/assessments/{seeds.submission}").json()["artifacts_ready"] is True
     submitted = acme.get(f"/api/v1/assessments/{seeds.submission}/geometry")
     assert submitted.headers["content-type"] == "application/geo+json"
     assert submitted.json()["type"] == "FeatureCollection"
