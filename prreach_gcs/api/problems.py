@@ -1,7 +1,8 @@
 """RFC 9457 problem details: every error the API answers is ``application/problem+json``.
 
 Handlers turn FastAPI's validation errors, Starlette's HTTP errors, the store's
-:class:`NotFoundError` and anything unexpected into problem documents; an unexpected error
+:class:`NotFoundError`, the service's errors (bad input 422, not found 404, conflict 409) and
+anything unexpected into problem documents; an unexpected error
 answers a bare 500 problem (the traceback goes to the log, never to the client).
 """
 
@@ -16,6 +17,8 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from prreach_gcs.service import errors
+from prreach_gcs.service.errors import ServiceError
 from prreach_gcs.store import NotFoundError
 
 __all__ = ["PROBLEM_JSON", "ProblemError", "install_problem_handlers", "problem_response"]
@@ -23,6 +26,13 @@ __all__ = ["PROBLEM_JSON", "ProblemError", "install_problem_handlers", "problem_
 log = logging.getLogger(__name__)
 
 PROBLEM_JSON = "application/problem+json"
+# The service's errors as answers (the first that matches; ServiceError itself is a 500).
+SERVICE_STATUS: tuple[tuple[type[ServiceError], int], ...] = (
+    (errors.BadInputError, 422),
+    (errors.NotFoundError, 404),
+    (errors.ConflictError, 409),
+    (ServiceError, 500),
+)
 
 
 class ProblemError(Exception):
@@ -93,6 +103,10 @@ def install_problem_handlers(app: FastAPI) -> None:
     async def on_not_found(request: Request, error: NotFoundError) -> JSONResponse:
         return problem_response(404, str(error), instance=request.url.path)
 
+    async def on_service(request: Request, error: ServiceError) -> JSONResponse:
+        status = next(code for kind, code in SERVICE_STATUS if isinstance(error, kind))
+        return problem_response(status, str(error), instance=request.url.path)
+
     async def on_unexpected(request: Request, error: Exception) -> JSONResponse:
         log.error("unexpected error on %s %s", request.method, request.url.path, exc_info=error)
         return problem_response(500, "internal error; the service log has the details")
@@ -101,4 +115,5 @@ def install_problem_handlers(app: FastAPI) -> None:
     app.add_exception_handler(StarletteHTTPException, on_http)  # type: ignore[arg-type]
     app.add_exception_handler(RequestValidationError, on_validation)  # type: ignore[arg-type]
     app.add_exception_handler(NotFoundError, on_not_found)  # type: ignore[arg-type]
+    app.add_exception_handler(ServiceError, on_service)  # type: ignore[arg-type]
     app.add_exception_handler(Exception, on_unexpected)

@@ -28,6 +28,7 @@ from prreach_gcs.mission import (
     parse_wpl,
 )
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
+from prreach_gcs.service.errors import BadInputError
 from prreach_gcs.service.geometry import Artifacts, PngRenderer, assessment_artifacts
 from prreach_gcs.service.records import complete_submission
 from prreach_gcs.store import Assessment, AssessmentStatus, Store
@@ -49,7 +50,7 @@ API_MAPS = ("default", "philadelphia")  # named maps with a geographic frame (no
 FILE_FORMATS = ("plan", "wpl")
 
 
-class SubmissionError(ValueError):
+class SubmissionError(BadInputError):
     """A submission cannot be assessed.  ``str()`` is the whole one-line message; ``file``,
     ``item`` and ``field`` say where, ``reason`` what."""
 
