@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from prreach_gcs.service.assessment import MissionAssessment
+from prreach_gcs.service.assessment import MissionAssessment, OfflineGainSet
 from prreach_gcs.service.geometry import Artifacts
 from prreach_gcs.store import Assessment, GainOrigin, GainSet, MissionRecord, Store
 from prreach_gcs.store.submissions import complete_assessment, save_artifacts
@@ -43,11 +43,14 @@ def save_assessment(
 def complete_submission(
     store: Store, assessment_id: int, assessment: MissionAssessment, artifacts: Artifacts
 ) -> Assessment:
-    """Fill in queued assessment ``assessment_id`` (an API submission) with its result."""
-    record = complete_assessment(store, assessment_id, **_figures(assessment))
-    _save_gain_sets(store, assessment, record)
+    """Fill in queued assessment ``assessment_id`` (an API submission) with its result.
+
+    The gain sets and artifacts go first and the status ``done`` last, so whoever sees
+    ``done`` sees everything."""
     save_artifacts_of(store, assessment_id, artifacts)
-    return record
+    for gain_set in assessment.gain_sets:
+        _save_gain_set(store, gain_set, assessment_id, vehicle_id=None)
+    return complete_assessment(store, assessment_id, **_figures(assessment))
 
 
 def save_artifacts_of(store: Store, assessment_id: int, artifacts: Artifacts) -> None:
@@ -70,20 +73,26 @@ def _save_gain_sets(
     store: Store, assessment: MissionAssessment, record: Assessment
 ) -> list[GainSet]:
     return [
-        store.add_gain_set(
-            gain_set.K,
-            origin=GainOrigin.OFFLINE,
-            cause=gain_set.cause.value,
-            outcome=gain_set.outcome,
-            risk=gain_set.risk,
-            assessment_id=record.id,
-            vehicle_id=record.vehicle_id,
-            details={
-                "verified": gain_set.verified,
-                "message": gain_set.message,
-                "solve_time_s": gain_set.solve_time_s,
-                "window": gain_set.window,
-            },
-        )
+        _save_gain_set(store, gain_set, record.id, vehicle_id=record.vehicle_id)
         for gain_set in assessment.gain_sets
     ]
+
+
+def _save_gain_set(
+    store: Store, gain_set: OfflineGainSet, assessment_id: int, *, vehicle_id: int | None
+) -> GainSet:
+    return store.add_gain_set(
+        gain_set.K,
+        origin=GainOrigin.OFFLINE,
+        cause=gain_set.cause.value,
+        outcome=gain_set.outcome,
+        risk=gain_set.risk,
+        assessment_id=assessment_id,
+        vehicle_id=vehicle_id,
+        details={
+            "verified": gain_set.verified,
+            "message": gain_set.message,
+            "solve_time_s": gain_set.solve_time_s,
+            "window": gain_set.window,
+        },
+    )
