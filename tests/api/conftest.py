@@ -142,7 +142,7 @@ def api(request, db_opener, tmp_path_factory) -> Iterator[Api]:
         fleet = RecordingFleet()
         queue = AssessmentQueue(store, render_png=assessment_png)
         app = create_app(ApiSettings(), store=store, fleet=fleet, queue=queue)
-        server = ApiServer(app, "127.0.0.1", 0).start()
+        server = ApiServer(app, "127.0.0.1", 0, access_log=True).start()  # logs checked
         try:
             yield Api(app, store, server, fleet, seed(store))
         finally:

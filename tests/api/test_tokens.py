@@ -92,6 +92,7 @@ def test_token_values_never_reach_the_logs_or_the_database(api, caplog):
                        json={"threshold": 1e-3})  # fmt: skip
             client.get("/api/v1/nowhere")
     logged = caplog.text
+    assert "GET /api/v1/vehicles" in logged  # the access log is among what was captured
     dumped = _dump_database(api.store)
     for token in tokens:
         assert token not in logged
