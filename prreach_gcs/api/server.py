@@ -11,9 +11,9 @@ from fastapi import FastAPI
 
 from prreach_gcs.api.app import create_app
 from prreach_gcs.api.settings import ApiSettings
+from prreach_gcs.report.assessment import assessment_png
 from prreach_gcs.service.fleet import GroundFleet
 from prreach_gcs.service.jobs import AssessmentQueue
-from prreach_gcs.service.plot import assessment_png
 from prreach_gcs.service.server import GroundService
 from prreach_gcs.store import Store
 

@@ -7,7 +7,7 @@ from typing import Any
 
 from prreach_gcs.service.assessment import MissionAssessment, OfflineGainSet
 from prreach_gcs.service.geometry import Artifacts
-from prreach_gcs.store import Assessment, GainOrigin, GainSet, MissionRecord, Store
+from prreach_gcs.store import Assessment, GainOrigin, GainSet, MissionRecord, RiskRow, Store
 from prreach_gcs.store.submissions import complete_assessment, save_artifacts
 
 __all__ = ["StoredAssessment", "complete_submission", "save_artifacts_of", "save_assessment"]
@@ -65,7 +65,7 @@ def _figures(assessment: MissionAssessment) -> dict[str, Any]:
         "verdict": assessment.verdict,
         "engine_version": document["engine_version"],
         "result": document,
-        "risks": assessment.risk_rows(),
+        "risks": [RiskRow(r.cause, r.outcome, r.risk, r.leg) for r in assessment.risk_rows()],
     }
 
 

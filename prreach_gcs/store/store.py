@@ -19,7 +19,7 @@ import numpy as np
 from sqlalchemy import Engine, Select, select
 from sqlalchemy.orm import Session, sessionmaker
 
-from prreach_gcs.store.engine import DEFAULT_URL, make_engine
+from prreach_gcs.store.database import DEFAULT_URL, make_engine
 from prreach_gcs.store.models import (
     Assessment,
     AssessmentRisk,
@@ -367,6 +367,6 @@ class Store:
             raise NotFoundError(f"no {model.__tablename__} row with id {row_id}")
         return row
 
-    def _all(self, query: Select[tuple[Row]]) -> list[Row]:
+    def _all(self, query: Select[Any]) -> list[Row]:
         with self.session() as session:
             return list(session.scalars(query))

@@ -18,9 +18,9 @@ from fastapi import FastAPI
 
 from prreach_gcs.api import ApiSettings, create_app
 from prreach_gcs.api.server import ApiServer
+from prreach_gcs.report.assessment import assessment_png
 from prreach_gcs.service.fleet import LiveState
 from prreach_gcs.service.jobs import AssessmentQueue
-from prreach_gcs.service.plot import assessment_png
 from prreach_gcs.store import EventKind, GainOrigin, RiskRow, Store
 from prreach_gcs.store.access import assign_vehicle, create_token
 from prreach_gcs.store.submissions import (

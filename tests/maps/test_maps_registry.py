@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 import shapely
 
-from prreach_gcs.maps import PHILADELPHIA_CONOPS, load_map
+from prreach_gcs.maps import load_map
 from prreach_gcs.maps import philadelphia as phl
 from prreach_gcs.maps.errors import MapDataError
 from prreach_gcs.maps.grids import cell_boxes
 from prreach_gcs.maps.registry import DATA_ENV
+from prreach_gcs.scenarios import PHILADELPHIA_CONOPS
 
 
 def test_default_map_loads_without_the_data_dir(tmp_path):
