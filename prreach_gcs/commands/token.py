@@ -13,12 +13,7 @@ from prreach_gcs.store.access import TokenError, create_token, revoke_token, tok
 from prreach_gcs.store.models import utc_now
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "token",
-        help="create, list and revoke API tokens",
-        description="Bearer tokens of the REST API (roles operator, regulator, admin).",
-    )
+def register(parser: argparse.ArgumentParser) -> None:
     actions = parser.add_subparsers(dest="action", required=True, metavar="ACTION")
     create = actions.add_parser("create", help="create a token and print it once")
     create.add_argument("--role", required=True, choices=[role.value for role in Role])
