@@ -32,6 +32,7 @@ from prreach_gcs.domain import GainStatus, Verdict
 __all__ = [
     "Assessment",
     "AssessmentRisk",
+    "AssessmentStatus",
     "Base",
     "Event",
     "EventKind",
@@ -90,13 +91,20 @@ class EventKind(StrEnum):
     FAILED = "failed"
 
 
+class AssessmentStatus(StrEnum):
+    QUEUED = "queued"  # submitted through the API, waiting for a worker
+    RUNNING = "running"
+    DONE = "done"  # the figures below are set
+    FAILED = "failed"  # ``error`` says why
+
+
 class GainOrigin(StrEnum):
     BASELINE = "baseline"  # the nominal LQR
     OFFLINE = "offline"  # PRR-offline, before flight
     ONLINE = "online"  # PRR-online, after a hazard appeared
 
 
-def _enum(kind: type[StrEnum]) -> Enum:
+def enum_column(kind: type[StrEnum]) -> Enum:
     # Stored as the lower-case value in a VARCHAR so new kinds need no ALTER TYPE.
     return Enum(
         kind,
@@ -128,6 +136,7 @@ class Vehicle(Base):
     system_id: Mapped[int] = mapped_column(Integer)
     component_id: Mapped[int] = mapped_column(Integer, default=1)
     name: Mapped[str | None] = mapped_column(String(200))
+    operator: Mapped[str | None] = mapped_column(String(200), index=True)  # its organisation
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utc_now)
     last_seen_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utc_now)
 
@@ -146,20 +155,28 @@ class MissionRecord(Base):
 
 
 class Assessment(Base):
-    """One risk assessment of a mission (the whole JSON, plus queryable headline figures)."""
+    """One risk assessment of a mission (the whole JSON, plus queryable headline figures).
+
+    The figures are ``None`` until ``status`` is ``done`` (an API submission is stored queued).
+    """
 
     __tablename__ = "assessments"
 
     id: Mapped[int] = mapped_column(primary_key=True)
     mission_id: Mapped[int] = mapped_column(ForeignKey("missions.id"), index=True)
     vehicle_id: Mapped[int | None] = mapped_column(ForeignKey("vehicles.id"), index=True)
+    operator: Mapped[str | None] = mapped_column(String(200), index=True)  # who submitted it
+    status: Mapped[AssessmentStatus] = mapped_column(
+        enum_column(AssessmentStatus), default=AssessmentStatus.DONE
+    )
+    error: Mapped[str | None] = mapped_column(Text)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utc_now)
-    risk: Mapped[float] = mapped_column(Float)
-    success_probability: Mapped[float] = mapped_column(Float)
+    risk: Mapped[float | None] = mapped_column(Float)
+    success_probability: Mapped[float | None] = mapped_column(Float)
     threshold: Mapped[float] = mapped_column(Float)
-    verdict: Mapped[Verdict] = mapped_column(_enum(Verdict))
-    engine_version: Mapped[str] = mapped_column(String(64))
-    result: Mapped[dict[str, Any]] = mapped_column(JSONType)
+    verdict: Mapped[Verdict | None] = mapped_column(enum_column(Verdict))
+    engine_version: Mapped[str | None] = mapped_column(String(64))
+    result: Mapped[dict[str, Any] | None] = mapped_column(JSONType)
     risks: Mapped[list[AssessmentRisk]] = relationship(
         back_populates="assessment",
         cascade="all, delete-orphan",
@@ -201,10 +218,10 @@ class GainSet(Base):
 
     id: Mapped[int] = mapped_column(primary_key=True)
     matrix: Mapped[list[list[float]]] = mapped_column(JSONType)
-    origin: Mapped[GainOrigin] = mapped_column(_enum(GainOrigin))
+    origin: Mapped[GainOrigin] = mapped_column(enum_column(GainOrigin))
     cause: Mapped[str] = mapped_column(String(32))
     outcome: Mapped[str | None] = mapped_column(String(32))
-    status: Mapped[GainStatus] = mapped_column(_enum(GainStatus), default=GainStatus.COMPUTED)
+    status: Mapped[GainStatus] = mapped_column(enum_column(GainStatus), default=GainStatus.COMPUTED)
     gain_id: Mapped[int | None] = mapped_column(Integer)  # PRR_GAIN_ID on the vehicle
     risk: Mapped[float | None] = mapped_column(Float)
     assessment_id: Mapped[int | None] = mapped_column(ForeignKey("assessments.id"), index=True)
@@ -221,7 +238,7 @@ class Event(Base):
     __tablename__ = "events"
 
     id: Mapped[int] = mapped_column(primary_key=True)
-    kind: Mapped[EventKind] = mapped_column(_enum(EventKind), index=True)
+    kind: Mapped[EventKind] = mapped_column(enum_column(EventKind), index=True)
     vehicle_id: Mapped[int | None] = mapped_column(ForeignKey("vehicles.id"), index=True)
     flight_id: Mapped[int | None] = mapped_column(ForeignKey("flights.id"), index=True)
     monotonic_s: Mapped[float] = mapped_column(Float)

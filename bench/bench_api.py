@@ -1,0 +1,318 @@
+"""REST API benchmark: requests per second and p50 / p99 over loopback, beside /healthz.
+
+Starts ``prreach-gcs serve --mavlink none --http 127.0.0.1:PORT`` on a fresh SQLite database in
+a subprocess (the load generator must not share the server's GIL), submits every sample mission
+through ``POST /api/v1/assessments`` and times each from POST to ``done``, seeds a few thousand
+events, then drives three routes at 1 and 32 concurrent clients (asyncio + httpx keep-alive
+connections): ``/healthz`` (the baseline), a stored assessment (``GET /api/v1/assessments/{id}``,
+its whole result document) and a list query (``GET /api/v1/events?vehicle_id=..&limit=50``).
+Each cell is bounded by a request count and a time limit.
+
+``--response N`` then measures what API load does to the hazard response: the simulator, the
+ground service and the API in this process (as ``serve`` runs them), ``N`` wind onsets to a
+verified gain set (``bench_response.trial``) without load and again while a subprocess drives
+the API with 32 clients.  Prints tables and writes ``bench/results/api.json``.  Run from the
+project root:
+
+    python bench/bench_api.py [--requests 2000] [--seconds 20] [--missions a.plan ...]
+                              [--response 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import json
+import platform
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+from bench_response import HOME, MISSION, SERVICE_SYSID, trial  # scripts run from bench/
+from timing import stats
+
+from prreach_gcs.api import create_app
+from prreach_gcs.api.server import ApiServer
+from prreach_gcs.engine.dynamics import Cause
+from prreach_gcs.link import CommandClient, MavlinkEndpoint, MissionClient, ParamClient, wait_for
+from prreach_gcs.maps.registry import load_map
+from prreach_gcs.mission import load_mission
+from prreach_gcs.service.assessment import AssessmentConfig
+from prreach_gcs.service.convert import link_items_from_mission
+from prreach_gcs.service.fleet import GroundFleet
+from prreach_gcs.service.server import SWITCH_INTERVAL_S, GroundService
+from prreach_gcs.service.vehicle import ServiceConfig
+from prreach_gcs.store import EventKind, create_store
+from prreach_gcs.store.access import create_token
+from sim.harness import running_sim
+
+ROOT = Path(__file__).resolve().parents[1]
+MISSIONS = sorted(p for p in (ROOT / "missions").iterdir() if p.suffix in (".plan", ".waypoints"))
+CONCURRENCY = (1, 32)
+SEEDED_EVENTS = 5000
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def start_server(db: str, port: int, log: Path) -> subprocess.Popen:
+    command = [sys.executable, "-m", "prreach_gcs.cli", "serve", "--mavlink", "none",
+               "--http", f"127.0.0.1:{port}", "--db", db]  # fmt: skip
+    with open(log, "wb") as out:
+        server = subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        try:
+            if httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=1).status_code == 200:
+                return server
+        except httpx.HTTPError:
+            time.sleep(0.2)
+    server.kill()
+    raise RuntimeError(f"the server did not start:\n{log.read_text()}")
+
+
+def post_to_done(client: httpx.Client, path: Path, timeout_s: float) -> dict:
+    media_type = "application/json" if path.suffix == ".plan" else "text/plain"
+    started = time.monotonic()
+    answer = client.post(
+        "/api/v1/assessments",
+        params={"name": path.name},
+        content=path.read_bytes(),
+        headers={"content-type": media_type},
+    )
+    answer.raise_for_status()
+    location = answer.headers["location"]
+    while time.monotonic() - started < timeout_s:
+        detail = client.get(location).json()
+        if detail["status"] in ("done", "failed"):
+            return {
+                "mission": path.name,
+                "id": detail["id"],
+                "status": detail["status"],
+                "verdict": detail["verdict"],
+                "post_to_done_s": time.monotonic() - started,
+            }
+        time.sleep(0.1)
+    return {"mission": path.name, "id": answer.json()["id"], "status": "timeout",
+            "verdict": None, "post_to_done_s": None}  # fmt: skip
+
+
+async def drive(url: str, headers: dict, clients: int, requests: int, seconds: float) -> dict:
+    """``requests`` GETs of ``url`` by ``clients`` concurrent keep-alive clients (or until
+    ``seconds`` have passed): latencies and throughput."""
+    latencies: list[float] = []
+    errors = 0
+    deadline = time.monotonic() + seconds
+    limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)
+    async with httpx.AsyncClient(headers=headers, limits=limits, timeout=30) as client:
+        remaining = requests
+
+        async def worker() -> None:
+            nonlocal remaining, errors
+            while remaining > 0 and time.monotonic() < deadline:
+                remaining -= 1
+                started = time.perf_counter()
+                try:
+                    response = await client.get(url)
+                except httpx.TransportError:  # a dropped connection counts, and is retried
+                    errors += 1
+                    continue
+                latencies.append(time.perf_counter() - started)
+                errors += response.status_code != 200
+
+        await client.get(url)  # warm the connection and the route
+        started = time.perf_counter()
+        await asyncio.gather(*(worker() for _ in range(clients)))
+        wall_s = time.perf_counter() - started
+    ms = np.asarray(latencies) * 1e3
+    return {
+        "clients": clients,
+        "n": len(latencies),
+        "errors": errors,
+        "requests_per_s": len(latencies) / wall_s,
+        "p50_ms": float(np.percentile(ms, 50)),
+        "p99_ms": float(np.percentile(ms, 99)),
+    }
+
+
+def generate_load(urls: list[str], token: str, clients: int, seconds: float) -> None:
+    """Drive ``urls`` round robin with ``clients`` clients for ``seconds`` (a subprocess)."""
+
+    async def run() -> None:
+        headers = {"Authorization": f"Bearer {token}"}
+        deadline = time.monotonic() + seconds
+        async with httpx.AsyncClient(headers=headers, timeout=30) as client:
+
+            async def worker(offset: int) -> None:
+                n = offset
+                while time.monotonic() < deadline:
+                    with contextlib.suppress(httpx.TransportError):
+                        await client.get(urls[n % len(urls)])
+                    n += 1
+
+            await asyncio.gather(*(worker(i) for i in range(clients)))
+
+    asyncio.run(run())
+
+
+def response_under_load(trials: int, clients: int) -> dict:
+    """Wind onset -> verified gain set, without and with API load on the same process."""
+    sys.setswitchinterval(SWITCH_INTERVAL_S)  # as ``prreach-gcs serve`` does
+    config = ServiceConfig(assessment=AssessmentConfig(period_steps=20, horizon=10))
+    with (
+        tempfile.TemporaryDirectory() as tmp,
+        running_sim(Path(tmp), extra_args=("--home", HOME)) as sim,
+    ):
+        store = create_store(f"sqlite:///{tmp}/response.db")
+        _, token = create_token(store, name="load", role="regulator")
+        vehicle = 1 + sim.instance
+        service = GroundService(
+            [f"udpin:127.0.0.1:{sim.ports['gcs_client']}"],
+            store=store, hazard_map=load_map("default"), config=config, sysid=SERVICE_SYSID,
+        ).start()  # fmt: skip
+        api = ApiServer(create_app(store=store, fleet=GroundFleet(service)), "127.0.0.1", 0)
+        api.start()
+        link = MavlinkEndpoint(
+            sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]), sysid=250, compid=190
+        )
+        try:
+            assert wait_for(link, lambda m: m.name == "HEARTBEAT", 15.0)
+            params, commands = ParamClient(link, vehicle), CommandClient(link, vehicle)
+            MissionClient(link, vehicle).upload(link_items_from_mission(load_mission(MISSION)))
+            while (session := service.session(vehicle)) is None:
+                time.sleep(0.1)
+            assert session.assessed.wait(120.0), "no assessment"
+            (assessment,) = store.assessments(vehicle_id=session.vehicle_id)
+            urls = [
+                f"{api.url}/api/v1/assessments/{assessment.id}",
+                f"{api.url}/api/v1/events?vehicle_id={session.vehicle_id}&limit=50",
+                f"{api.url}/api/v1/vehicles/{session.vehicle_id}",
+            ]
+            idle = [trial(Cause.WIND, session, params, commands)[0] for _ in range(trials)]
+            load = subprocess.Popen([sys.executable, __file__, "--generate", token,
+                                     str(clients), "3600", *urls])  # fmt: skip
+            try:
+                time.sleep(2.0)  # the load is on
+                loaded = [trial(Cause.WIND, session, params, commands)[0] for _ in range(trials)]
+            finally:
+                load.terminate()
+                load.wait(30)
+        finally:
+            link.close()
+            api.stop()
+            service.stop()
+            store.dispose()
+    without, under = stats(idle), stats(loaded)
+    return {
+        "clients": clients,
+        "without_load": without,
+        "under_load": under,
+        "median_ratio": under["median_ms"] / without["median_ms"],
+    }
+
+
+def seed_events(store, vehicle_id: int) -> None:
+    for n in range(SEEDED_EVENTS):
+        kind = EventKind.RISK_TO_GO if n % 2 else EventKind.HAZARD_DETECTED
+        store.record_event(kind, vehicle_id=vehicle_id, details={"n": n, "cause": "wind"})
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--requests", type=int, default=2000, help="per cell (route x clients)")
+    parser.add_argument("--seconds", type=float, default=20.0, help="time limit per cell")
+    parser.add_argument("--missions", nargs="*", type=Path, default=MISSIONS)
+    parser.add_argument("--mission-timeout", type=float, default=600.0)
+    parser.add_argument("--response", type=int, default=0, metavar="N",
+                        help="N wind responses without and with API load (0: skip)")  # fmt: skip
+    parser.add_argument("--generate", nargs="+", help=argparse.SUPPRESS)  # the load subprocess
+    args = parser.parse_args()
+    if args.generate:
+        token, clients, seconds, *urls = args.generate
+        generate_load(urls, token, int(clients), float(seconds))
+        return 0
+    with tempfile.TemporaryDirectory() as tmp:
+        db = f"sqlite:///{tmp}/bench.db"
+        store = create_store(db)
+        _, operator = create_token(store, name="bench-operator", role="operator", operator="acme")
+        _, regulator = create_token(store, name="bench-regulator", role="regulator")
+        vehicle = store.upsert_vehicle("udpin:127.0.0.1:14550#1", system_id=1)
+        seed_events(store, vehicle.id)
+        store.dispose()
+        port = free_port()
+        server = start_server(db, port, Path(tmp) / "serve.log")
+        base = f"http://127.0.0.1:{port}"
+        try:
+            auth = {"Authorization": f"Bearer {operator}"}
+            with httpx.Client(base_url=base, timeout=30, headers=auth) as client:
+                missions = [post_to_done(client, p, args.mission_timeout) for p in args.missions]
+            done = [m for m in missions if m["status"] == "done"]
+            if not done:
+                raise RuntimeError(f"no mission was assessed: {missions}")
+            routes = {
+                "/healthz": f"{base}/healthz",
+                "stored assessment": f"{base}/api/v1/assessments/{done[0]['id']}",
+                "list query": f"{base}/api/v1/events?vehicle_id={vehicle.id}&limit=50",
+            }
+            headers = {"Authorization": f"Bearer {regulator}"}
+            load = {
+                route: [
+                    asyncio.run(drive(url, headers, clients, args.requests, args.seconds))
+                    for clients in CONCURRENCY
+                ]
+                for route, url in routes.items()
+            }
+        finally:
+            server.terminate()
+            server.wait(30)
+    response = response_under_load(args.response, max(CONCURRENCY)) if args.response else None
+    report = {
+        "benchmark": "REST API over loopback HTTP/1.1 (uvicorn, SQLite), server in its own process",
+        "targets": {
+            "stored assessment p99 ms at 32 clients": 20,
+            "hazard response median under API load / without": 1.10,
+        },
+        "machine": platform.platform(),
+        "seeded_events": SEEDED_EVENTS,
+        "load": load,
+        "missions": missions,
+        "response_under_load": response,
+    }
+    baseline = {row["clients"]: row for row in load["/healthz"]}
+    print(f"{'route':>18} {'clients':>7} {'n':>6} {'errors':>6} {'req/s':>8} {'p50 ms':>8} "
+          f"{'p99 ms':>8} {'vs /healthz req/s':>18}")  # fmt: skip
+    for route, rows in load.items():
+        for row in rows:
+            ratio = row["requests_per_s"] / baseline[row["clients"]]["requests_per_s"]
+            print(f"{route:>18} {row['clients']:>7} {row['n']:>6} {row['errors']:>6} "
+                  f"{row['requests_per_s']:8.0f} "
+                  f"{row['p50_ms']:8.2f} {row['p99_ms']:8.2f} {ratio:18.2f}")  # fmt: skip
+    print(f"\n{'mission':>40} {'status':>8} {'verdict':>8} {'POST to done s':>15}")
+    for m in missions:
+        seconds = "-" if m["post_to_done_s"] is None else f"{m['post_to_done_s']:.1f}"
+        print(f"{m['mission']:>40} {m['status']:>8} {m['verdict'] or '-':>8} {seconds:>15}")
+    if response is not None:
+        print(f"\n{'wind response':>18} {'n':>4} {'median ms':>10} {'p95 ms':>8} {'max ms':>8}")
+        for label in ("without_load", "under_load"):
+            row = response[label]
+            print(f"{label:>18} {row['n']:>4} {row['median_ms']:10.0f} {row['p95_ms']:8.0f} "
+                  f"{row['max_ms']:8.0f}")  # fmt: skip
+        print(f"{'median ratio':>18} {response['median_ratio']:.2f} "
+              f"({response['clients']} API clients)")  # fmt: skip
+    out = ROOT / "bench" / "results" / "api.json"
+    out.parent.mkdir(exist_ok=True)
+    out.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
