@@ -28,6 +28,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "prreach_gcs.commands.serve",
         "run the ground risk service (assessment, arm gate, hazard response)",
     ),
+    "token": ("prreach_gcs.commands.token", "create, list and revoke REST API tokens"),
     "demo": (
         "prreach_gcs.commands.demo",
         "fly a sample mission in the simulator with a hazard injected mid-flight",

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
-from prreach_gcs.service.assessment import MissionAssessment
+from prreach_gcs.service.assessment import MissionAssessment, OfflineGainSet
+from prreach_gcs.service.geometry import Artifacts
 from prreach_gcs.store import Assessment, GainOrigin, GainSet, MissionRecord, RiskRow, Store
+from prreach_gcs.store.submissions import complete_assessment, save_artifacts
 
-__all__ = ["StoredAssessment", "save_assessment"]
+__all__ = ["StoredAssessment", "complete_submission", "save_artifacts_of", "save_assessment"]
 
 
 @dataclass(frozen=True)
@@ -28,35 +31,68 @@ def save_assessment(
 ) -> StoredAssessment:
     """Store ``assessment`` of the mission whose file text is ``mission_content``."""
     mission = store.add_mission(mission_content, file_format=file_format, name=name)
-    document = assessment.to_dict()
     record = store.add_assessment(
         mission.id,
         vehicle_id=vehicle_id,
-        risk=assessment.risk,
-        success_probability=1.0 - assessment.risk,
         threshold=assessment.config.threshold,
-        verdict=assessment.verdict,
-        engine_version=document["engine_version"],
-        result=document,
-        risks=[RiskRow(r.cause, r.outcome, r.risk, r.leg) for r in assessment.risk_rows()],
+        **_figures(assessment),
     )
-    gain_sets = [
-        store.add_gain_set(
-            gain_set.K,
-            origin=GainOrigin.OFFLINE,
-            cause=gain_set.cause.value,
-            outcome=gain_set.outcome,
-            risk=gain_set.risk,
-            assessment_id=record.id,
-            vehicle_id=vehicle_id,
-            details={
-                "verified": gain_set.verified,
-                "claim": gain_set.claim.value,
-                "message": gain_set.message,
-                "solve_time_s": gain_set.solve_time_s,
-                "window": gain_set.window,
-            },
-        )
+    return StoredAssessment(mission, record, _save_gain_sets(store, assessment, record))
+
+
+def complete_submission(
+    store: Store, assessment_id: int, assessment: MissionAssessment, artifacts: Artifacts
+) -> Assessment:
+    """Fill in queued assessment ``assessment_id`` (an API submission) with its result.
+
+    The gain sets and artifacts go first and the status ``done`` last, so whoever sees
+    ``done`` sees everything."""
+    save_artifacts_of(store, assessment_id, artifacts)
+    for gain_set in assessment.gain_sets:
+        _save_gain_set(store, gain_set, assessment_id, vehicle_id=None)
+    return complete_assessment(store, assessment_id, **_figures(assessment))
+
+
+def save_artifacts_of(store: Store, assessment_id: int, artifacts: Artifacts) -> None:
+    save_artifacts(store, assessment_id, geometry=artifacts.geometry, plot_png=artifacts.plot_png)
+
+
+def _figures(assessment: MissionAssessment) -> dict[str, Any]:
+    document = assessment.to_dict()
+    return {
+        "risk": assessment.risk,
+        "success_probability": 1.0 - assessment.risk,
+        "verdict": assessment.verdict,
+        "engine_version": document["engine_version"],
+        "result": document,
+        "risks": [RiskRow(r.cause, r.outcome, r.risk, r.leg) for r in assessment.risk_rows()],
+    }
+
+
+def _save_gain_sets(
+    store: Store, assessment: MissionAssessment, record: Assessment
+) -> list[GainSet]:
+    return [
+        _save_gain_set(store, gain_set, record.id, vehicle_id=record.vehicle_id)
         for gain_set in assessment.gain_sets
     ]
-    return StoredAssessment(mission, record, gain_sets)
+
+
+def _save_gain_set(
+    store: Store, gain_set: OfflineGainSet, assessment_id: int, *, vehicle_id: int | None
+) -> GainSet:
+    return store.add_gain_set(
+        gain_set.K,
+        origin=GainOrigin.OFFLINE,
+        cause=gain_set.cause.value,
+        outcome=gain_set.outcome,
+        risk=gain_set.risk,
+        assessment_id=assessment_id,
+        vehicle_id=vehicle_id,
+        details={
+            "verified": gain_set.verified,
+            "message": gain_set.message,
+            "solve_time_s": gain_set.solve_time_s,
+            "window": gain_set.window,
+        },
+    )
