@@ -91,6 +91,7 @@ def _save_gain_set(
         vehicle_id=vehicle_id,
         details={
             "verified": gain_set.verified,
+            "claim": gain_set.claim.value,
             "message": gain_set.message,
             "solve_time_s": gain_set.solve_time_s,
             "window": gain_set.window,
