@@ -23,6 +23,6 @@ def _controller() -> ThreadpoolController:
     return ThreadpoolController()
 
 
-def single_threaded_blas() -> AbstractContextManager:
+def single_threaded_blas() -> AbstractContextManager[object]:
     """Limit BLAS to one thread within the block."""
     return _controller().limit(limits=1, user_api="blas")

@@ -25,6 +25,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
+from typing import Any
 
 import numpy as np
 
@@ -80,7 +81,14 @@ class GainEvaluation:
     spectral_radius: float
     footprints: Footprints = field(repr=False)
 
-    def to_dict(self) -> dict:
+    @property
+    def exact_steps(self) -> np.ndarray:
+        """The exact step risks; an evaluation made without the map has none."""
+        if self.step_risk_exact is None:
+            raise ValueError("this evaluation was made without the exact map")
+        return self.step_risk_exact
+
+    def to_dict(self) -> dict[str, Any]:
         return {
             "step_risk": self.step_risk.tolist(),
             "step_risk_exact": None

@@ -34,7 +34,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 
@@ -56,7 +56,7 @@ from prreach_gcs.engine.evaluation import (
 )
 from prreach_gcs.engine.hazard import Bounds, HazardMap
 from prreach_gcs.engine.optimize import DEFAULT_DECAY_RATE_PER_S, Form, GainSolution, solve_prr
-from prreach_gcs.engine.polygon import PolygonIntegrand
+from prreach_gcs.engine.polygon import DifferentiableIntegrand, PolygonIntegrand
 from prreach_gcs.engine.reach import Conops, Footprints, footprints, reach_operators, reach_sets
 from prreach_gcs.engine.risk import step_risk
 from prreach_gcs.engine.surrogate import FitReport, PolynomialSurrogate, fit_surrogate
@@ -160,7 +160,7 @@ class PrrResult:
         parts = []
         if not self.constraints_hold:
             parts.append(
-                f"risk step {k + 1}: exact p = {self.result.step_risk_exact[k]:.6g} exceeds "
+                f"risk step {k + 1}: exact p = {self.result.exact_steps[k]:.6g} exceeds "
                 f"r = {self.thresholds[k]:.6g}"
             )
         if not self.stable:
@@ -187,7 +187,7 @@ class PrrResult:
             "exact_margin": self.exact_margin.tolist(),
         }
 
-    def verification(self) -> dict:
+    def verification(self) -> dict[str, Any]:
         """The claim and how it was judged, for a self-describing record."""
         return {
             "claim": self.claim.value,
@@ -321,7 +321,7 @@ class PrrCase:
     ) -> PrrResult:
         started = time.perf_counter()
         exact_map = self._evaluate(self.K_ref, hazard_map, hazard_map)
-        thresholds = np.minimum(self.thresholds(hazard_map), exact_map.step_risk_exact)
+        thresholds = np.minimum(self.thresholds(hazard_map), exact_map.exact_steps)
         if cap is not None:
             thresholds = np.minimum(thresholds, cap)
         current = exact_map
@@ -341,7 +341,8 @@ class PrrCase:
         baseline = exact_map
         for plan in plans:
             if plan == "exact":
-                integrand: PolygonIntegrand = hazard_map
+                # "exact" is planned only for maps with gradients (_differentiable)
+                integrand = cast(DifferentiableIntegrand, hazard_map)
             else:
                 if surrogate is None:
                     surrogate, fit_report = fit_surrogate(
@@ -403,7 +404,7 @@ class _Search:
     thresholds: np.ndarray
     current: GainEvaluation
     deadline: float | None
-    options: dict
+    options: dict[str, Any]
     max_rounds: int
     rounds: list[_Round] = field(default_factory=list)
 
@@ -417,7 +418,7 @@ class _Search:
         return any(r.check.meets_thresholds for r in self.rounds)
 
     def run(
-        self, plan: str, integrand: PolygonIntegrand, K: np.ndarray, baseline: GainEvaluation
+        self, plan: str, integrand: DifferentiableIntegrand, K: np.ndarray, baseline: GainEvaluation
     ) -> bool:
         """Rounds from ``K`` on ``integrand`` until the thresholds hold (True) or not."""
         bounds = self.thresholds
@@ -447,7 +448,7 @@ class _Search:
         return int(self.options["reaction_steps"])
 
     def _round(
-        self, plan: str, integrand: PolygonIntegrand, K: np.ndarray, bounds: np.ndarray
+        self, plan: str, integrand: DifferentiableIntegrand, K: np.ndarray, bounds: np.ndarray
     ) -> _Round:
         case = self.case
         remaining = None if self.deadline is None else self.deadline - time.perf_counter()
@@ -459,7 +460,7 @@ class _Search:
         flown = with_exact_risk(solution.result, self.hazard_map)
         moved = not np.array_equal(solution.K, self.current.K)  # current gains improve nothing
         check = check_gains(
-            flown.step_risk_exact, self.thresholds, flown.spectral_radius,
+            flown.exact_steps, self.thresholds, flown.spectral_radius,
             current_step_risk_exact=self.current.step_risk_exact if moved else None,
             first_step=self.reaction,
         )  # fmt: skip

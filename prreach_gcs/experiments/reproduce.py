@@ -26,7 +26,7 @@ import numpy as np
 from prreach_gcs.domain import HAZARD_CAUSES as CAUSES
 from prreach_gcs.domain import OUTCOMES
 from prreach_gcs.engine.dynamics import Cause, lqr_gain
-from prreach_gcs.engine.evaluation import GainEvaluation, evaluate_gain
+from prreach_gcs.engine.evaluation import Claim, GainEvaluation, evaluate_gain
 from prreach_gcs.engine.hazard import Bounds, HazardMap
 from prreach_gcs.engine.pipeline import PrrCase, PrrResult, shared_fit_domain
 from prreach_gcs.engine.problem import build_case, position_box
@@ -42,6 +42,7 @@ __all__ = [
     "Prepared",
     "TrialOutcome",
     "cells_of",
+    "flown_offline",
     "prepare",
     "run_trial",
 ]
@@ -117,6 +118,12 @@ def offline_solution(
     case: PrrCase, surrogate: PolynomialSurrogate, hazard_map: HazardMap
 ) -> PrrResult:
     return case.solve(hazard_map, surrogate=surrogate)
+
+
+def flown_offline(solved: PrrResult) -> GainEvaluation:
+    """What a product flies after an offline solve: its gains when they carry a claim on the
+    exact map, otherwise the cause's LQR (the solve's reference), as the service does."""
+    return solved.result if solved.claim is not Claim.NONE else solved.baseline
 
 
 def online_trial(
@@ -204,7 +211,7 @@ def run_trial(prep: Prepared, cause: Cause, outcome: str, index: int) -> TrialOu
     """Experiment-2 flight ``index`` for one cause x outcome."""
     return online_trial(
         prep.trial_cases[index][cause],
-        prep.offline[cause, outcome].K,
+        flown_offline(prep.offline[cause, outcome]).K,
         prep.surrogates[outcome],
         prep.scenario.named.maps[outcome],
         prep.draws[index][1],

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from prreach_gcs.domain import MODEL_DT_S
-from prreach_gcs.experiments.reproduce import CAUSES, OUTCOMES, Cell, Prepared
+from prreach_gcs.experiments.reproduce import CAUSES, OUTCOMES, Cell, Prepared, flown_offline
 
 __all__ = [
     "PAPER_TABLE_I",
@@ -50,7 +50,7 @@ def _increase(new: float, base: float) -> float:
 
 
 def _offline_entry(cell: Cell) -> dict:
-    lqr, prr = cell.offline.baseline, cell.offline.result
+    lqr, prr = cell.offline.baseline, flown_offline(cell.offline)
     return {
         "risk_reduction_pct": _mean_pct([(prr.risk, lqr.risk)], _reduction),
         "distance_increase_pct": _mean_pct([(prr.final_distance, lqr.final_distance)], _increase),
@@ -62,6 +62,7 @@ def _offline_entry(cell: Cell) -> dict:
         "lqr_final_distance": lqr.final_distance,
         "prr_final_distance": prr.final_distance,
         "verified": cell.offline.verified,
+        "claim": cell.offline.claim.value,  # "none": the LQR is flown and reported
         "solve_time_s": cell.offline.solve_time_s,
     }
 

@@ -19,7 +19,7 @@ from prreach_gcs.engine.dynamics import Cause
 from prreach_gcs.engine.evaluation import GainEvaluation, evaluate_gain
 from prreach_gcs.engine.reach import Conops, Footprints
 from prreach_gcs.engine.risk import polygon_batch
-from prreach_gcs.experiments.reproduce import CAUSES, Prepared, online_trial
+from prreach_gcs.experiments.reproduce import CAUSES, Prepared, flown_offline, online_trial
 from prreach_gcs.experiments.results import results_json, tables_markdown
 from prreach_gcs.experiments.runner import run_map
 from prreach_gcs.report.maps import draw_map, to_plot_xy
@@ -82,13 +82,14 @@ def figure_offline(prep: Prepared, path: str, outcome: str = "person") -> None:
         for c in CAUSES
         for fp in (
             prep.offline[c, outcome].baseline.footprints,
-            prep.offline[c, outcome].result.footprints,
+            flown_offline(prep.offline[c, outcome]).footprints,
             nominals[c].footprints,
         )
     ]
     view = _view(prep, drawn)
     for ax, cause in zip(axes, CAUSES, strict=True):
         solution = prep.offline[cause, outcome]
+        flown = flown_offline(solution)
         image = draw_map(ax, sc.named.maps[outcome], view, ned=ned, units=sc.named.units)
         calm_path = to_plot_xy(nominals[cause].footprints.centers, ned)
         ax.plot(
@@ -102,13 +103,13 @@ def figure_offline(prep: Prepared, path: str, outcome: str = "person") -> None:
         _draw_reach(
             ax, solution.baseline.footprints, 0, "tab:blue", f"LQR under {cause.value}", ned
         )
-        _draw_reach(ax, solution.result.footprints, 0, "tab:orange", "PRR-offline", ned)
+        _draw_reach(ax, flown.footprints, 0, "tab:orange", "PRR-offline", ned)
         _finish(
             ax,
             prep,
             f"{cause.value}: risk LQR {solution.baseline.risk:.3g} -> "
-            f"PRR {solution.result.risk:.3g}\n(exact {solution.baseline.risk_exact:.3g} -> "
-            f"{solution.result.risk_exact:.3g})",
+            f"PRR {flown.risk:.3g}\n(exact {solution.baseline.risk_exact:.3g} -> "
+            f"{flown.risk_exact:.3g}; {solution.claim.value})",
         )
     fig.colorbar(image, ax=axes, shrink=0.8, label=_colour_label(prep, outcome))
     fig.suptitle(
@@ -126,7 +127,7 @@ def figure_online(prep: Prepared, path: str, onset: int = 5, outcome: str = "bui
     case = prep.base_cases[cause]
     trial = online_trial(
         case,
-        prep.offline[cause, outcome].K,
+        flown_offline(prep.offline[cause, outcome]).K,
         prep.surrogates[outcome],
         sc.named.maps[outcome],
         onset,
