@@ -17,6 +17,7 @@ COMMANDS: tuple[str, ...] = (
     "prreach_gcs.commands.sim",
     "prreach_gcs.commands.assess",
     "prreach_gcs.commands.serve",
+    "prreach_gcs.commands.db",
     "prreach_gcs.commands.demo",
     "prreach_gcs.commands.reproduce",
 )

@@ -29,8 +29,11 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 __all__ = [
     "Assessment",
+    "AssessmentBatch",
     "AssessmentRisk",
     "Base",
+    "BatchItem",
+    "BatchStatus",
     "Event",
     "EventKind",
     "Flight",
@@ -39,6 +42,7 @@ __all__ = [
     "GainStatus",
     "MissionRecord",
     "Vehicle",
+    "VehicleLease",
     "Verdict",
     "utc_now",
 ]
@@ -105,6 +109,12 @@ class GainStatus(StrEnum):
     VERIFIED = "verified"  # read back and active on the vehicle
     REFUSED = "refused"  # the vehicle would not apply it
     FAILED = "failed"  # transfer failed; the vehicle kept its previous set
+
+
+class BatchStatus(StrEnum):
+    RUNNING = "running"
+    DONE = "done"  # every mission assessed or failed
+    FAILED = "failed"  # the batch itself stopped (e.g. the scheduler went away)
 
 
 def _enum(kind: type[StrEnum]) -> Enum:
@@ -238,3 +248,52 @@ class Event(Base):
     monotonic_s: Mapped[float] = mapped_column(Float)
     wall_time: Mapped[datetime] = mapped_column(UTCDateTime, default=utc_now)
     details: Mapped[dict[str, Any]] = mapped_column(JSONType, default=dict)
+
+
+class VehicleLease(Base):
+    """Which service replica commands a vehicle, until when (seconds on the database's clock).
+
+    Replicas renew their leases well before ``expires_s``; a replica that dies stops renewing
+    and another takes the vehicle once the lease has expired.  ``term`` counts hand-overs.
+    """
+
+    __tablename__ = "vehicle_leases"
+
+    vehicle: Mapped[str] = mapped_column(String(200), primary_key=True)
+    holder: Mapped[str] = mapped_column(String(200))
+    term: Mapped[int] = mapped_column(Integer)
+    acquired_s: Mapped[float] = mapped_column(Float)
+    renewed_s: Mapped[float] = mapped_column(Float)
+    expires_s: Mapped[float] = mapped_column(Float)
+
+
+class AssessmentBatch(Base):
+    """A batch of missions assessed together (``prreach-gcs assess-batch``)."""
+
+    __tablename__ = "assessment_batches"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    status: Mapped[BatchStatus] = mapped_column(_enum(BatchStatus), default=BatchStatus.RUNNING)
+    total: Mapped[int] = mapped_column(Integer)
+    config: Mapped[dict[str, Any]] = mapped_column(JSONType, default=dict)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utc_now)
+    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    items: Mapped[list[BatchItem]] = relationship(
+        back_populates="batch", lazy="selectin", order_by="BatchItem.id"
+    )
+
+
+class BatchItem(Base):
+    """One mission of a batch: its assessment, or the one-line error that stopped it."""
+
+    __tablename__ = "batch_items"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    batch_id: Mapped[int] = mapped_column(ForeignKey("assessment_batches.id"), index=True)
+    file: Mapped[str] = mapped_column(String(1000))
+    sha256: Mapped[str | None] = mapped_column(String(64))
+    verdict: Mapped[Verdict | None] = mapped_column(_enum(Verdict))
+    risk: Mapped[float | None] = mapped_column(Float)
+    error: Mapped[str | None] = mapped_column(Text)
+    assessment_id: Mapped[int | None] = mapped_column(ForeignKey("assessments.id"))
+    batch: Mapped[AssessmentBatch] = relationship(back_populates="items")

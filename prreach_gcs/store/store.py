@@ -20,6 +20,7 @@ from sqlalchemy import Engine, Select, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from prreach_gcs.store.engine import DEFAULT_URL, make_engine
+from prreach_gcs.store.migrate import upgrade
 from prreach_gcs.store.models import (
     Assessment,
     AssessmentRisk,
@@ -63,14 +64,15 @@ def create_store(
     create_schema: bool = True,
     echo: bool = False,
 ) -> Store:
-    """Open the store at ``url`` (default ``sqlite:///prreach-gcs.db``) and create its tables.
+    """Open the store at ``url`` (default ``sqlite:///prreach-gcs.db``), migrated to the
+    newest schema unless ``create_schema`` is false.
 
     ``postgresql+psycopg://user@host:5432/db`` selects PostgreSQL; ``schema`` puts every
     table in that PostgreSQL schema (created if missing).
     """
     store = Store(make_engine(url or DEFAULT_URL, schema=schema, echo=echo))
     if create_schema:
-        store.create_all()
+        store.upgrade()
     return store
 
 
@@ -81,9 +83,9 @@ class Store:
         self.engine = engine
         self._sessions = sessionmaker(engine, expire_on_commit=False)
 
-    def create_all(self) -> None:
-        """Create missing tables (idempotent; existing data is kept)."""
-        Base.metadata.create_all(self.engine)
+    def upgrade(self) -> str | None:
+        """Migrate to the newest schema (idempotent; existing data is kept); the revision."""
+        return upgrade(self.engine)
 
     def drop_all(self) -> None:
         Base.metadata.drop_all(self.engine)

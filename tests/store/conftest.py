@@ -45,29 +45,37 @@ StoreFactory = Callable[[], Store]
 
 
 @contextmanager
+def database(kind: str, tmp_path: Path) -> Iterator[tuple[str, str | None]]:
+    """An empty database: ``(url, schema)``, the PostgreSQL schema dropped afterwards."""
+    if kind == "sqlite":
+        yield f"sqlite:///{tmp_path / 'prreach.db'}", None
+        return
+    reason = postgres_unavailable_reason()
+    if reason:
+        pytest.skip(reason)
+    schema = f"prreach_test_{uuid.uuid4().hex[:12]}"
+    try:
+        yield POSTGRES_URL, schema
+    finally:
+        drop_schema(schema)
+
+
+@contextmanager
 def opener(kind: str, tmp_path: Path) -> Iterator[StoreFactory]:
     """A function that opens (or reopens) one database; every store is disposed after."""
     opened: list[Store] = []
-    if kind == "sqlite":
-        url, schema = f"sqlite:///{tmp_path / 'prreach.db'}", None
-    else:
-        reason = postgres_unavailable_reason()
-        if reason:
-            pytest.skip(reason)
-        url, schema = POSTGRES_URL, f"prreach_test_{uuid.uuid4().hex[:12]}"
+    with database(kind, tmp_path) as (url, schema):
 
-    def factory() -> Store:
-        store = create_store(url, schema=schema)
-        opened.append(store)
-        return store
+        def factory() -> Store:
+            store = create_store(url, schema=schema)
+            opened.append(store)
+            return store
 
-    try:
-        yield factory
-    finally:
-        for store in opened:
-            store.dispose()
-        if schema is not None:
-            drop_schema(schema)
+        try:
+            yield factory
+        finally:
+            for store in opened:
+                store.dispose()
 
 
 @pytest.fixture(params=["sqlite", pytest.param("postgresql", marks=pytest.mark.postgres)])
@@ -85,3 +93,9 @@ def store(open_store: StoreFactory) -> Store:
 def postgres_store(tmp_path) -> Iterator[Store]:
     with opener("postgresql", tmp_path) as factory:
         yield factory()
+
+
+@pytest.fixture(params=["sqlite", pytest.param("postgresql", marks=pytest.mark.postgres)])
+def empty_database(request, tmp_path) -> Iterator[tuple[str, str | None]]:
+    with database(request.param, tmp_path) as url_schema:
+        yield url_schema
