@@ -16,6 +16,7 @@ COMMANDS: tuple[str, ...] = (
     "prreach_gcs.commands.solve",
     "prreach_gcs.commands.sim",
     "prreach_gcs.commands.assess",
+    "prreach_gcs.commands.assess_batch",
     "prreach_gcs.commands.serve",
     "prreach_gcs.commands.db",
     "prreach_gcs.commands.demo",

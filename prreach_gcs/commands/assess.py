@@ -17,7 +17,12 @@ from prreach_gcs.engine.dynamics import PAPER_WIND
 from prreach_gcs.engine.errors import EngineError
 from prreach_gcs.maps.errors import MapDataError
 from prreach_gcs.maps.registry import NamedMap, load_map
-from prreach_gcs.mission import DEFAULT_CRUISE_SPEED_M_S, MissionError, load_mission
+from prreach_gcs.mission import (
+    DEFAULT_CRUISE_SPEED_M_S,
+    MissionError,
+    file_format,
+    load_mission,
+)
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
 from prreach_gcs.store import Verdict
 
@@ -36,6 +41,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     parser.add_argument("mission", help="mission file (.plan JSON or QGC WPL 110 text)")
+    add_assessment_options(parser)
+    parser.add_argument("--json", metavar="OUT", help="write the full assessment ('-' = stdout)")
+    parser.add_argument("--plot", metavar="OUT.png", help="plot map, mission and reach sets")
+    parser.add_argument(
+        "--db",
+        metavar="URL",
+        help="also store mission, assessment and gain sets (SQLAlchemy URL or SQLite file path)",
+    )
+    parser.set_defaults(func=run)
+
+
+def add_assessment_options(parser: argparse.ArgumentParser) -> None:
+    """The map and the assumptions of an assessment (shared with ``assess-batch``)."""
     parser.add_argument(
         "--map",
         default="default",
@@ -92,29 +110,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--no-gains", action="store_true", help="skip the PRR-offline gain solves (assessment only)"
     )
-    parser.add_argument("--json", metavar="OUT", help="write the full assessment ('-' = stdout)")
-    parser.add_argument("--plot", metavar="OUT.png", help="plot map, mission and reach sets")
-    parser.add_argument(
-        "--db",
-        metavar="URL",
-        help="also store mission, assessment and gain sets (SQLAlchemy URL or SQLite file path)",
+
+
+def assessment_config(args: argparse.Namespace) -> AssessmentConfig:
+    """The :class:`AssessmentConfig` of the options :func:`add_assessment_options` added."""
+    return AssessmentConfig(
+        threshold=args.threshold,
+        period_steps=args.period_steps,
+        horizon=args.horizon,
+        position_uncertainty_m=args.position_uncertainty,
+        loss_of_control_per_h=args.loss_rate,
+        wind_m_s=(args.wind[0], args.wind[1]),
+        solve_gains=not args.no_gains,
     )
-    parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     try:
-        config = AssessmentConfig(
-            threshold=args.threshold,
-            period_steps=args.period_steps,
-            horizon=args.horizon,
-            position_uncertainty_m=args.position_uncertainty,
-            loss_of_control_per_h=args.loss_rate,
-            wind_m_s=(args.wind[0], args.wind[1]),
-            solve_gains=not args.no_gains,
-        )
+        config = assessment_config(args)
         mission = load_mission(args.mission, cruise_speed_m_s=args.cruise_speed)
-        named = _geo_map(args.map)
+        named = geo_map(args.map)
         assessment = assess_mission(
             mission, named.maps, named.frame, config=config, map_name=named.name
         )
@@ -126,7 +141,8 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_ACCEPT if assessment.verdict is Verdict.ACCEPT else EXIT_REJECT
 
 
-def _geo_map(spec: str) -> NamedMap:
+def geo_map(spec: str) -> NamedMap:
+    """The map ``spec`` names, which must have a geographic frame (missions are WGS84)."""
     named = load_map(spec)
     if named.frame is None:
         raise MapDataError(
@@ -157,8 +173,9 @@ def _write_outputs(
         store = create_store(args.db)
         path = Path(args.mission)
         text = path.read_text(encoding="utf-8")
-        file_format = "wpl" if text.lstrip().startswith("QGC WPL") else "plan"
-        saved = save_assessment(store, assessment, text, file_format=file_format, name=path.name)
+        saved = save_assessment(
+            store, assessment, text, file_format=file_format(text), name=path.name
+        )
         store.dispose()
         print(
             f"stored: mission {saved.mission.id}, assessment {saved.assessment.id}, "

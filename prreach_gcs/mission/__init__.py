@@ -1,7 +1,13 @@
 """Mission model, QGroundControl ``.plan`` / ``QGC WPL 110`` files, and legs in NED at home."""
 
 from prreach_gcs.mission.errors import MissionError, MissionFormatError
-from prreach_gcs.mission.files import load_mission, parse_mission, save_mission
+from prreach_gcs.mission.files import (
+    file_format,
+    load_mission,
+    parse_mission,
+    read_text,
+    save_mission,
+)
 from prreach_gcs.mission.legs import Leg, mission_legs
 from prreach_gcs.mission.model import (
     DEFAULT_CRUISE_SPEED_M_S,
@@ -24,6 +30,7 @@ __all__ = [
     "MissionError",
     "MissionFormatError",
     "MissionItem",
+    "file_format",
     "format_plan",
     "format_wpl",
     "load_mission",
@@ -32,6 +39,7 @@ __all__ = [
     "parse_plan",
     "parse_wpl",
     "read_plan",
+    "read_text",
     "read_wpl",
     "save_mission",
     "write_plan",

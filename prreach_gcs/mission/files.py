@@ -8,7 +8,12 @@ from prreach_gcs.mission.model import DEFAULT_CRUISE_SPEED_M_S, Mission, read_te
 from prreach_gcs.mission.plan import format_plan, parse_plan
 from prreach_gcs.mission.wpl import format_wpl, parse_wpl
 
-__all__ = ["load_mission", "parse_mission", "save_mission"]
+__all__ = ["file_format", "load_mission", "parse_mission", "read_text", "save_mission"]
+
+
+def file_format(text: str) -> str:
+    """``"wpl"`` for QGC WPL text, ``"plan"`` otherwise (JSON); formats are told by content."""
+    return "wpl" if text.lstrip().startswith("QGC WPL") else "plan"
 
 
 def parse_mission(
@@ -18,7 +23,7 @@ def parse_mission(
     cruise_speed_m_s: float = DEFAULT_CRUISE_SPEED_M_S,
 ) -> Mission:
     """Parse either format, recognised by content (``cruise_speed_m_s`` applies to WPL only)."""
-    if text.lstrip().startswith("QGC WPL"):
+    if file_format(text) == "wpl":
         return parse_wpl(text, source=source, cruise_speed_m_s=cruise_speed_m_s)
     return parse_plan(text, source=source)
 

@@ -3,7 +3,10 @@
 from prreach_gcs.store.engine import DEFAULT_URL, make_engine
 from prreach_gcs.store.models import (
     Assessment,
+    AssessmentBatch,
     AssessmentRisk,
+    BatchItem,
+    BatchStatus,
     Event,
     EventKind,
     Flight,
@@ -12,6 +15,7 @@ from prreach_gcs.store.models import (
     GainStatus,
     MissionRecord,
     Vehicle,
+    VehicleLease,
     Verdict,
 )
 from prreach_gcs.store.store import NotFoundError, RiskRow, Store, create_store
@@ -19,7 +23,10 @@ from prreach_gcs.store.store import NotFoundError, RiskRow, Store, create_store
 __all__ = [
     "DEFAULT_URL",
     "Assessment",
+    "AssessmentBatch",
     "AssessmentRisk",
+    "BatchItem",
+    "BatchStatus",
     "Event",
     "EventKind",
     "Flight",
@@ -31,6 +38,7 @@ __all__ = [
     "RiskRow",
     "Store",
     "Vehicle",
+    "VehicleLease",
     "Verdict",
     "create_store",
     "make_engine",

@@ -23,8 +23,11 @@ from prreach_gcs.store.engine import DEFAULT_URL, make_engine
 from prreach_gcs.store.migrate import upgrade
 from prreach_gcs.store.models import (
     Assessment,
+    AssessmentBatch,
     AssessmentRisk,
     Base,
+    BatchItem,
+    BatchStatus,
     Event,
     EventKind,
     Flight,
@@ -356,6 +359,51 @@ class Store:
         if limit is not None:
             query = query.limit(limit)
         return self._all(query)
+
+    # -- batches --------------------------------------------------------------------------
+    def start_batch(self, total: int, *, config: dict[str, Any] | None = None) -> AssessmentBatch:
+        with self.session() as session:
+            batch = AssessmentBatch(total=total, config=config or {}, status=BatchStatus.RUNNING)
+            session.add(batch)
+            session.flush()
+            return batch
+
+    def add_batch_item(
+        self,
+        batch_id: int,
+        *,
+        file: str,
+        sha256: str | None,
+        verdict: Verdict | str | None = None,
+        risk: float | None = None,
+        error: str | None = None,
+        assessment_id: int | None = None,
+    ) -> BatchItem:
+        """One mission's outcome: an assessment (``verdict``, ``risk``) or an ``error``."""
+        item = BatchItem(
+            batch_id=batch_id,
+            file=file,
+            sha256=sha256,
+            verdict=None if verdict is None else Verdict(verdict),
+            risk=None if risk is None else float(risk),
+            error=error,
+            assessment_id=assessment_id,
+        )
+        with self.session() as session:
+            session.add(item)
+            session.flush()
+            return item
+
+    def finish_batch(self, batch_id: int, status: BatchStatus | str) -> AssessmentBatch:
+        with self.session() as session:
+            batch = self._get_in(session, AssessmentBatch, batch_id)
+            batch.status, batch.finished_at = BatchStatus(status), utc_now()
+            session.flush()
+            return batch
+
+    def batch(self, batch_id: int) -> AssessmentBatch:
+        """A batch with its items (in the order they finished)."""
+        return self._get(AssessmentBatch, batch_id)
 
     # -- helpers --------------------------------------------------------------------------
     def _get(self, model: type[Row], row_id: int) -> Row:

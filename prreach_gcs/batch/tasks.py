@@ -1,0 +1,72 @@
+"""What a Dask worker runs: one mission's assessment from the file's text.
+
+Workers get the text, not a path, so a worker on another host needs no shared file system;
+the hazard map arrives once per worker (scattered by :func:`prreach_gcs.batch.run_batch`).
+The assessment is :func:`prreach_gcs.service.assessment.assess_mission`, the same call as
+``prreach-gcs assess``, so a batch's figures are that command's figures.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+
+from prreach_gcs.engine.errors import EngineError
+from prreach_gcs.maps.registry import NamedMap
+from prreach_gcs.mission import MissionError, parse_mission
+from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
+
+__all__ = ["MissionOutcome", "assess_text", "file_sha256", "naming"]
+
+
+@dataclass(frozen=True)
+class MissionOutcome:
+    """One mission of a batch: its assessment, or the one-line reason it has none."""
+
+    file: str
+    sha256: str | None  # None: the file could not be read
+    assessment: MissionAssessment | None = None
+    error: str | None = None
+
+    def summary(self) -> dict[str, object]:
+        """The entry of ``summary.json``: file, sha256, verdict, risk, error."""
+        assessment = self.assessment
+        return {
+            "file": self.file,
+            "sha256": self.sha256,
+            "verdict": None if assessment is None else assessment.verdict.value,
+            "risk": None if assessment is None else assessment.risk,
+            "error": self.error,
+        }
+
+
+def file_sha256(text: str) -> str:
+    """The sha256 the store files a mission's text under."""
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def assess_text(
+    file: str,
+    text: str,
+    named: NamedMap,
+    config: AssessmentConfig,
+    cruise_speed_m_s: float,
+) -> MissionOutcome:
+    """Assess the mission file ``file`` whose content is ``text``; bad input is an outcome
+    with ``error`` set, never an exception, so one bad file cannot stop a batch."""
+    sha256 = file_sha256(text)
+    try:
+        mission = parse_mission(text, source=file, cruise_speed_m_s=cruise_speed_m_s)
+        assessment = assess_mission(
+            mission, named.maps, named.frame, config=config, map_name=named.name
+        )
+    except (MissionError, EngineError, ValueError) as error:
+        return MissionOutcome(file, sha256, error=naming(file, error))
+    return MissionOutcome(file, sha256, assessment=assessment)
+
+
+def naming(file: str, error: BaseException) -> str:
+    """``error`` in one line that starts with the file it is about."""
+    reason = error.strerror if isinstance(error, OSError) and error.strerror else str(error)
+    text = " ".join(reason.split()) or type(error).__name__
+    return text if text.startswith(file) else f"{file}: {text}"
