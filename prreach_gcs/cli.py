@@ -19,6 +19,7 @@ COMMANDS: tuple[str, ...] = (
     "prreach_gcs.commands.assess_batch",
     "prreach_gcs.commands.serve",
     "prreach_gcs.commands.db",
+    "prreach_gcs.commands.token",
     "prreach_gcs.commands.demo",
     "prreach_gcs.commands.reproduce",
 )

@@ -1,10 +1,12 @@
 """Persistence (SQLAlchemy 2): SQLite file by default, PostgreSQL by URL."""
 
+from prreach_gcs.store.access import ApiToken, AuditEntry, Role
 from prreach_gcs.store.engine import DEFAULT_URL, make_engine
 from prreach_gcs.store.models import (
     Assessment,
     AssessmentBatch,
     AssessmentRisk,
+    AssessmentStatus,
     BatchItem,
     BatchStatus,
     Event,
@@ -19,12 +21,17 @@ from prreach_gcs.store.models import (
     Verdict,
 )
 from prreach_gcs.store.store import NotFoundError, RiskRow, Store, create_store
+from prreach_gcs.store.submissions import AssessmentArtifacts
 
 __all__ = [
     "DEFAULT_URL",
+    "ApiToken",
     "Assessment",
+    "AssessmentArtifacts",
     "AssessmentBatch",
     "AssessmentRisk",
+    "AssessmentStatus",
+    "AuditEntry",
     "BatchItem",
     "BatchStatus",
     "Event",
@@ -36,6 +43,7 @@ __all__ = [
     "MissionRecord",
     "NotFoundError",
     "RiskRow",
+    "Role",
     "Store",
     "Vehicle",
     "VehicleLease",

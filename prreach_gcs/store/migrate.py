@@ -9,6 +9,8 @@ PostgreSQL do not race: the first migrates, the others then find nothing to do.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from alembic import command
@@ -49,7 +51,11 @@ def current_revision(engine: Engine) -> str | None:
 
 def upgrade(engine: Engine, revision: str = "head") -> str | None:
     """Migrate the database of ``engine`` to ``revision``; returns the revision it is at."""
-    with engine.begin() as connection:
+    with (
+        engine.connect() as connection,
+        _sqlite_foreign_keys_off(connection),
+        connection.begin(),
+    ):
         if connection.dialect.name == "postgresql":
             connection.execute(
                 text("SELECT pg_advisory_xact_lock(:key)"), {"key": MIGRATION_LOCK_KEY}
@@ -60,7 +66,31 @@ def upgrade(engine: Engine, revision: str = "head") -> str | None:
         if context.get_current_revision() is None and inspect(connection).has_table(BASELINE_TABLE):
             command.stamp(config, BASELINE_REVISION)
         command.upgrade(config, revision)
+        _check_foreign_keys(connection)
         return MigrationContext.configure(connection).get_current_revision()
+
+
+@contextmanager
+def _sqlite_foreign_keys_off(connection: Connection) -> Iterator[None]:
+    # SQLite alters a table by copying it and dropping the original, which other tables'
+    # foreign keys point at; SQLite's advice is to switch the checks off (possible only
+    # outside a transaction) and run foreign_key_check before committing.
+    if connection.dialect.name != "sqlite":
+        yield
+        return
+    driver = connection.connection.driver_connection
+    driver.execute("PRAGMA foreign_keys=OFF")
+    try:
+        yield
+    finally:
+        driver.execute("PRAGMA foreign_keys=ON")
+
+
+def _check_foreign_keys(connection: Connection) -> None:
+    if connection.dialect.name == "sqlite":
+        broken = connection.exec_driver_sql("PRAGMA foreign_key_check").all()
+        if broken:
+            raise RuntimeError(f"migration would break foreign keys: {broken[:5]}")
 
 
 def _enter_schema(connection: Connection) -> None:
