@@ -15,6 +15,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 from prreach_gcs.link import LinkRouter, MavlinkEndpoint
 from prreach_gcs.maps.registry import NamedMap
+from prreach_gcs.service.lease import LeaseKeeper, vehicle_lease_key
 from prreach_gcs.service.vehicle import ServiceConfig, VehicleSession
 from prreach_gcs.store import Store
 from prreach_gcs.store.access import assign_vehicle
@@ -32,6 +33,9 @@ AUTOPILOT_COMPONENT = 1
 # the default 5 ms between switches, and a gain upload is ~100 round trips that each wait for
 # a switch: 0.5 ms keeps the upload's tail short while solves run.
 SWITCH_INTERVAL_S = 0.0005
+# A session commands only while its lease has this long left: a gain upload (~100 round
+# trips) then finishes before any other replica could take the vehicle.
+COMMAND_MARGIN_S = 1.0
 
 
 def open_endpoint(url: str, *, sysid: int, compid: int) -> MavlinkEndpoint:
@@ -70,6 +74,8 @@ class GroundService:
             url: LinkRouter(open_endpoint(url, sysid=sysid, compid=compid)) for url in urls
         }
         self.sessions: dict[str, VehicleSession] = {}
+        # Replicas on one database share vehicles: a session commands only under its lease.
+        self.leases = LeaseKeeper(store, ttl_s=self.config.lease_ttl_s)
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._threads = [
@@ -80,6 +86,7 @@ class GroundService:
         ]
 
     def start(self) -> GroundService:
+        self.leases.start()
         for thread in self._threads:
             thread.start()
         return self
@@ -92,6 +99,7 @@ class GroundService:
             sessions = list(self.sessions.values())
         for session in sessions:
             session.stop()
+        self.leases.stop()  # after the sessions: none may command once the lease is given back
         self.solver_pool.shutdown(wait=True, cancel_futures=True)
         for router in self.routers.values():
             router.close()
@@ -122,6 +130,7 @@ class GroundService:
             if key in self.sessions:
                 return
             log.info("vehicle %d heard on %s", vehicle_sysid, url)
+            lease = vehicle_lease_key(vehicle_sysid)
             self.sessions[key] = VehicleSession(
                 router=router,
                 key=key,
@@ -131,6 +140,9 @@ class GroundService:
                 hazard_map=self.map,
                 solver_pool=self.solver_pool,
                 config=self.config,
-            ).start()
+                may_command=lambda: self.leases.holds(lease, for_s=COMMAND_MARGIN_S),
+            )
+            self.sessions[key].start()
+            self.leases.watch(lease, self.sessions[key].on_lease)
             if self.operator is not None:
                 assign_vehicle(self.store, self.sessions[key].vehicle_id, self.operator)

@@ -26,6 +26,7 @@ from prreach_gcs.engine.dynamics import N_STATES, Cause
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.link import (
     CommandClient,
+    GainUploadResult,
     LinkError,
     LinkRouter,
     Message,
@@ -34,7 +35,7 @@ from prreach_gcs.link import (
     message_id,
     upload_gain_set,
 )
-from prreach_gcs.link.gains import GAIN_ID_PARAM
+from prreach_gcs.link.gains import GAIN_ID_PARAM, GainStatus
 from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.mission import Home, Mission, MissionError, format_plan
 from prreach_gcs.service.arm import arm_decision
@@ -73,6 +74,8 @@ class ServiceConfig:
     # Late solves still fly, after the fallback: a short deadline bounds the time to a safe set.
     response_deadline_s: float = 0.05
     heartbeat_timeout_s: float = 3.0
+    # A dead replica's vehicles are taken over within this (see prreach_gcs.service.lease).
+    lease_ttl_s: float = 3.0
     mission_poll_s: float = 10.0
     arm_validity_s: float = 60.0  # how long an authorisation lasts (COMMAND_ACK result_param2)
     # Detection latency is samples / rate: at PX4's default 1-5 Hz three samples take 0.6-3 s.
@@ -101,6 +104,7 @@ class VehicleSession:
         solver_pool: Executor,
         config: ServiceConfig | None = None,
         clock: Callable[[], float] = time.monotonic,
+        may_command: Callable[[], bool] = lambda: True,
     ) -> None:
         if hazard_map.frame is None:
             raise ValueError(f"map {hazard_map.name!r} has no geographic frame")
@@ -108,6 +112,9 @@ class VehicleSession:
         self.map, self.frame = hazard_map, hazard_map.frame
         self.config = config or ServiceConfig()
         self.clock, self.solver_pool = clock, solver_pool
+        # False while another replica holds this vehicle's lease: then we only watch
+        # (telemetry, mission, assessment) and never send it a command or a gain set.
+        self.may_command = may_command
         self.vehicle_id = store.upsert_vehicle(key, system_id=sysid).id
         self.detector = HazardDetector(self.config.hazards, clock=clock)
         self.home: Home | None = None
@@ -240,6 +247,7 @@ class VehicleSession:
         if (
             int(message["command"]) != ARM_AUTHORIZATION_REQUEST
             or int(message["target_system"]) != self.gcs_sysid
+            or not self.may_command()
         ):
             return
         sha = None if self.mission is None else self.mission.digest()
@@ -274,6 +282,8 @@ class VehicleSession:
 
     def _request_rates(self) -> None:
         """SET_MESSAGE_INTERVAL for the messages the hazard detector reads."""
+        if not self.may_command():
+            return  # the leaseholder asks; we take the vehicle's current rates
         interval_us = 1e6 / self.config.hazard_message_rate_hz
         commands = CommandClient(self._transfers, self.sysid)
         for name in HAZARD_MESSAGES:
@@ -369,7 +379,7 @@ class VehicleSession:
         return HazardResponder(
             planner=planner,
             offline_gains=offline,
-            upload=lambda K, gain_id: upload_gain_set(self._gain_params, K, gain_id),
+            upload=self._upload_gains,
             store=self.store,
             executor=self.solver_pool,
             gain_ids=itertools.count(active + 1),
@@ -380,10 +390,20 @@ class VehicleSession:
             clock=self.clock,
         )
 
+    def _upload_gains(self, K: np.ndarray, gain_id: int) -> GainUploadResult:
+        if not self.may_command():  # the lease went between the decision and the upload
+            return GainUploadResult(
+                GainStatus.FAILED, gain_id, None, "not sent: another replica holds the lease", 0.0
+            )
+        return upload_gain_set(self._gain_params, K, gain_id)
+
     # -- hazards --------------------------------------------------------------------------
     def _on_hazard(self, change: HazardChange) -> None:
         if not change.detected:
             log.info("vehicle %d: %s cleared (%s)", self.sysid, change.cause, change.signal)
+            return
+        if not self.may_command():
+            log.info("vehicle %d: %s seen; the leaseholder responds", self.sysid, change.cause)
             return
         responder, planner = self.responder, self.planner
         if responder is None or planner is None:
@@ -395,6 +415,22 @@ class VehicleSession:
         kinematics, wind = self.kinematics, self.detector.wind_ned_m_s
         self._respond.submit(self._safely, self._respond_to, responder, planner, change,
                              kinematics, wind)  # fmt: skip
+
+    def on_lease(self, held: bool) -> None:
+        """This replica took (or lost) the vehicle's lease: carry on where the last holder
+        stopped, answering any hazard already present."""
+        self._event(EventKind.LEASE_TAKEN if held else EventKind.LEASE_LOST)
+        if held and not self._stop.is_set():
+            self._sync.submit(self._safely, self._request_rates)
+            self._respond.submit(self._safely, self._take_over)
+
+    def _take_over(self) -> None:
+        responder = self.responder
+        if responder is not None:  # the last holder may have flown gain ids since we assessed
+            active = int(self._gain_params.get(GAIN_ID_PARAM).value)
+            responder.gain_ids = itertools.count(active + 1)
+        for cause in sorted(self.detector.active):
+            self._on_hazard(HazardChange(cause, True, self.clock(), "present at lease take-over"))
 
     def _respond_to(
         self,

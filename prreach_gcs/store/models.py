@@ -90,6 +90,8 @@ class EventKind(StrEnum):
     VERIFIED = "verified"
     REFUSED = "refused"
     RISK_TO_GO = "risk_to_go"  # the rest of the flight's risk with the old and the new gains
+    LEASE_TAKEN = "lease_taken"  # this replica now commands the vehicle
+    LEASE_LOST = "lease_lost"  # ... no longer (another replica may)
     FAILED = "failed"
 
 
