@@ -17,13 +17,21 @@ services:
     image: ${PRREACH_POSTGRES_IMAGE:-postgres:16}
     command: ["postgres", "-p", "${PRREACH_DB_PORT:-5432}"]
     environment:
-      POSTGRES_USER: prreach
-      POSTGRES_DB: prreach
+      POSTGRES_USER: ${PRREACH_DB_USER:-prreach}
+      POSTGRES_DB: ${PRREACH_DB_NAME:-prreach}
       POSTGRES_PASSWORD: ${POSTGRES_PASSWORD:?set POSTGRES_PASSWORD}
     volumes:
       - db-data:/var/lib/postgresql/data
     healthcheck:
-      test: ["CMD", "pg_isready", "-U", "prreach", "-d", "prreach", "-p", "${PRREACH_DB_PORT:-5432}"]
+      test:
+        - CMD
+        - pg_isready
+        - -U
+        - ${PRREACH_DB_USER:-prreach}
+        - -d
+        - ${PRREACH_DB_NAME:-prreach}
+        - -p
+        - "${PRREACH_DB_PORT:-5432}"
       interval: 2s
       timeout: 5s
       retries: 30
@@ -37,7 +45,7 @@ services:
       - --http
       - 0.0.0.0:${PRREACH_HTTP_PORT:-8000}
       - --db
-      - postgresql+psycopg://prreach@${PRREACH_DB_HOST:-db}:${PRREACH_DB_PORT:-5432}/prreach
+      - postgresql+psycopg://${PRREACH_DB_USER:-prreach}@${PRREACH_DB_HOST:-db}:${PRREACH_DB_PORT:-5432}/${PRREACH_DB_NAME:-prreach}
       - --mavlink
       - udpin:0.0.0.0:${PRREACH_MAVLINK_PORT:-14550}
       - --map

@@ -13,11 +13,8 @@ import signal
 import subprocess
 import sys
 import time
-import uuid
-from collections.abc import Iterator
 
 import pytest
-import sqlalchemy
 
 from prreach_gcs.link import CommandClient, MavlinkEndpoint, MissionClient, ParamClient, wait_for
 from prreach_gcs.mission import load_mission
@@ -25,31 +22,12 @@ from prreach_gcs.service.convert import link_items_from_mission
 from prreach_gcs.service.lease import lease_holders, vehicle_lease_key
 from prreach_gcs.store import EventKind, create_store
 from tests.service.test_service_sim import MALL, MALL_HOME, SERVICE_SYSID, wait_until
-from tests.store.conftest import POSTGRES_URL, postgres_unavailable_reason
 
 pytestmark = [pytest.mark.postgres, pytest.mark.slow]
 
 ARM, DO_SET_MODE, INJECT_FAILURE = 400, 176, 420
 PX4_AUTO, PX4_AUTO_MISSION = 4, 4
 MOTOR_UNIT, FAILURE_WRONG = 101, 4
-
-
-@pytest.fixture
-def database() -> Iterator[str]:
-    """A database of its own on the PostgreSQL server (replicas take a URL, not a schema)."""
-    reason = postgres_unavailable_reason()
-    if reason:
-        pytest.skip(reason)
-    name = f"prreach_failover_{uuid.uuid4().hex[:10]}"
-    admin = sqlalchemy.create_engine(POSTGRES_URL, isolation_level="AUTOCOMMIT")
-    with admin.connect() as connection:
-        connection.exec_driver_sql(f'CREATE DATABASE "{name}"')
-    try:
-        yield sqlalchemy.engine.make_url(POSTGRES_URL).set(database=name).render_as_string(False)
-    finally:
-        with admin.connect() as connection:
-            connection.exec_driver_sql(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
-        admin.dispose()
 
 
 def start_assessing_replica(name, sim, port: str, store, url: str, replicas: list):
@@ -79,10 +57,11 @@ def link(sim, client: str, vehicle: str) -> MavlinkEndpoint:
     return endpoint
 
 
-def test_a_killed_leaseholder_is_replaced_and_the_next_hazard_answered(sims, database):
+def test_a_killed_leaseholder_is_replaced_and_the_next_hazard_answered(sims, postgres_database):
     sim = sims.start(speed=1.0, extra_args=("--home", MALL_HOME))
     vehicle = 1 + sim.instance
     lease = vehicle_lease_key(vehicle)
+    database = postgres_database
     store = create_store(database)
     replicas: list[subprocess.Popen] = []
     try:
