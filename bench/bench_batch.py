@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 from dask.distributed import Client, get_task_stream
 
-from prreach_gcs.batch import assess_text, local_client, run_batch
+from prreach_gcs.batch import assess_text, local_client, read_sources, run_batch
 from prreach_gcs.maps import load_map
 from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.service.assessment import AssessmentConfig
@@ -97,8 +97,8 @@ def on_cluster(client: Client, paths, named, config, work: Path, label: str) -> 
     try:
         started = time.perf_counter()
         with get_task_stream(client) as stream:
-            report = run_batch(paths, client=client, named=named, config=config, store=store,
-                               out_dir=work / label, cruise_speed_m_s=CRUISE_M_S)  # fmt: skip
+            report = run_batch(read_sources(paths), client=client, named=named, config=config,
+                               store=store, cruise_speed_m_s=CRUISE_M_S)  # fmt: skip
         wall_s = time.perf_counter() - started
     finally:
         store.dispose()

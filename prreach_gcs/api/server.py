@@ -11,6 +11,7 @@ from fastapi import FastAPI
 
 from prreach_gcs.api.app import create_app
 from prreach_gcs.api.settings import ApiSettings
+from prreach_gcs.batch.runner import BatchRunner
 from prreach_gcs.service.fleet import GroundFleet
 from prreach_gcs.service.jobs import AssessmentQueue
 from prreach_gcs.service.server import GroundService
@@ -82,12 +83,19 @@ class ApiServer:
 
 
 def service_api(
-    address: str, store: Store, service: GroundService | None, map_name: str
+    address: str,
+    store: Store,
+    service: GroundService | None,
+    map_name: str,
+    *,
+    dask_scheduler: str | None = None,
 ) -> ApiServer:
-    """The API of ``serve``: over ``store``, with ``service``'s vehicles live when it runs."""
+    """The API of ``serve``: over ``store``, with ``service``'s vehicles live when it runs;
+    batches on ``dask_scheduler`` (default: a local cluster, made on the first batch)."""
     host, port = parse_address(address)
     settings = ApiSettings(default_map=map_name)
     fleet = None if service is None else GroundFleet(service)
     queue = AssessmentQueue(store)
-    app = create_app(settings, store=store, fleet=fleet, queue=queue)
-    return ApiServer(app, host, port, on_stop=[queue.close])
+    batches = BatchRunner(store, scheduler=dask_scheduler)
+    app = create_app(settings, store=store, fleet=fleet, queue=queue, batches=batches)
+    return ApiServer(app, host, port, on_stop=[queue.close, batches.close])

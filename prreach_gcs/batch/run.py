@@ -1,10 +1,10 @@
-"""Run a batch: read the files, scatter the map, one Dask task per mission, collect.
+"""Run a batch: scatter the map, one Dask task per mission, store each outcome as it comes.
 
-The driver (this process) reads every file, broadcasts the hazard map to the workers once,
-submits one task per readable file and stores each outcome as it arrives: the assessment and
-its gain sets through :func:`prreach_gcs.service.records.save_assessment` (as
-``prreach-gcs assess --db`` does), and one :class:`~prreach_gcs.store.BatchItem` per file,
-failed ones included.  Only the driver talks to the database, so workers need no credentials.
+The driver (this process) broadcasts the hazard map to the workers once, submits one task per
+readable mission and stores each outcome as it arrives: the assessment and its gain sets
+through :func:`prreach_gcs.service.records.save_assessment` (as ``prreach-gcs assess --db``
+does), and one :class:`~prreach_gcs.store.BatchItem` per mission, failed ones included.  Only
+the driver talks to the database, so workers need neither credentials nor the files.
 """
 
 from __future__ import annotations
@@ -24,20 +24,47 @@ from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.records import save_assessment
 from prreach_gcs.store import BatchStatus, Store
 
-__all__ = ["SUMMARY_NAME", "BatchReport", "local_client", "run_batch"]
+__all__ = [
+    "SUMMARY_NAME",
+    "BatchReport",
+    "MissionSource",
+    "local_client",
+    "read_sources",
+    "run_batch",
+    "write_summary",
+]
 
 SUMMARY_NAME = "summary.json"
 
 
 @dataclass(frozen=True)
+class MissionSource:
+    """A mission file's name and text, or why it could not be read."""
+
+    file: str
+    text: str | None
+    error: str | None = None
+
+
+@dataclass(frozen=True)
 class BatchReport:
     batch_id: int
-    outcomes: list[MissionOutcome]  # in the order the files were given
-    summary_path: Path
+    outcomes: list[MissionOutcome]  # in the order the missions were given
 
     @property
     def failed(self) -> list[MissionOutcome]:
         return [outcome for outcome in self.outcomes if outcome.error is not None]
+
+
+def read_sources(paths: Sequence[str]) -> list[MissionSource]:
+    """The files' texts; an unreadable file becomes a source with its error."""
+    sources = []
+    for path in paths:
+        try:
+            sources.append(MissionSource(path, read_text(Path(path))))
+        except (MissionError, OSError) as error:
+            sources.append(MissionSource(path, None, naming(path, error)))
+    return sources
 
 
 def local_client(workers: int | None = None) -> Client:
@@ -53,68 +80,92 @@ def local_client(workers: int | None = None) -> Client:
 
 
 def run_batch(
-    paths: Sequence[str],
+    sources: Sequence[MissionSource],
     *,
     client: Client,
     named: NamedMap,
     config: AssessmentConfig,
     store: Store,
-    out_dir: Path,
     cruise_speed_m_s: float,
+    batch_id: int | None = None,
+    operator: str | None = None,
     progress: Callable[[MissionOutcome], None] | None = None,
 ) -> BatchReport:
-    """Assess every file of ``paths`` on ``client``'s cluster; ``progress`` is called once per
-    finished file.  Writes ``out_dir/summary.json`` and returns the outcomes in input order."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    batch = store.start_batch(len(paths), config=_batch_config(named, config, cruise_speed_m_s))
+    """Assess every mission of ``sources`` on ``client``'s cluster into batch ``batch_id``
+    (a new one when ``None``); ``progress`` is called once per finished mission.  The
+    assessments are stored on behalf of ``operator`` (an organisation, or nobody)."""
+    if batch_id is None:
+        batch_id = store.start_batch(
+            len(sources), config=batch_config(named, config, cruise_speed_m_s), operator=operator
+        ).id
     outcomes: dict[int, MissionOutcome] = {}
-    texts: dict[int, str] = {}
-    for index, path in enumerate(paths):
-        try:
-            texts[index] = read_text(Path(path))
-        except (MissionError, OSError) as error:
-            outcomes[index] = MissionOutcome(path, None, error=naming(path, error))
+
+    def record(index: int, outcome: MissionOutcome) -> None:
+        outcomes[index] = outcome
+        _store(store, batch_id, outcome, sources[index].text, operator)
+        if progress is not None:
+            progress(outcome)
+
     try:
         named_on_workers = client.scatter(named, broadcast=True)
-        futures = {
-            client.submit(
-                assess_text, paths[i], text, named_on_workers, config, cruise_speed_m_s,
-                key=f"assess-{i}-{file_sha256(text)[:12]}", pure=False,
-            ): i
-            for i, text in texts.items()
-        }  # fmt: skip
-        for outcome in outcomes.values():
-            _record(store, batch.id, outcome, None, progress)
+        futures = {}
+        for index, source in enumerate(sources):
+            if source.text is None:
+                record(index, MissionOutcome(source.file, None, error=source.error))
+                continue
+            key = f"assess-{index}-{file_sha256(source.text)[:12]}"
+            future = client.submit(assess_text, source.file, source.text, named_on_workers,
+                                   config, cruise_speed_m_s, key=key, pure=False)  # fmt: skip
+            futures[future] = index
         for future in as_completed(futures):
             index = futures[future]
-            outcome = _outcome(future, paths[index], texts[index])
-            outcomes[index] = outcome
-            _record(store, batch.id, outcome, texts[index], progress)
+            record(index, _outcome(future, sources[index]))
     except BaseException:
-        store.finish_batch(batch.id, BatchStatus.FAILED)
+        store.finish_batch(batch_id, BatchStatus.FAILED)
         raise
-    store.finish_batch(batch.id, BatchStatus.DONE)
-    ordered = [outcomes[i] for i in range(len(paths))]
-    summary_path = out_dir / SUMMARY_NAME
-    summary = [outcome.summary() for outcome in ordered]
-    summary_path.write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
-    return BatchReport(batch.id, ordered, summary_path)
+    store.finish_batch(batch_id, BatchStatus.DONE)
+    return BatchReport(batch_id, [outcomes[i] for i in range(len(sources))])
 
 
-def _outcome(future: Future, file: str, text: str) -> MissionOutcome:
+def write_summary(report: BatchReport, out_dir: Path) -> Path:
+    """``out_dir/summary.json``: one ``{"file", "sha256", "verdict", "risk", "error"}`` per
+    mission, in the order given."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / SUMMARY_NAME
+    summary = [outcome.summary() for outcome in report.outcomes]
+    path.write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+    return path
+
+
+def batch_config(
+    named: NamedMap, config: AssessmentConfig, cruise_speed_m_s: float
+) -> dict[str, object]:
+    """What a batch assumed, as stored with it."""
+    return {
+        "map": named.name,
+        "threshold": config.threshold,
+        "period_steps_N": config.period_steps,
+        "horizon_T": config.horizon,
+        "solve_gains": config.solve_gains,
+        "cruise_speed_m_s": cruise_speed_m_s,
+    }
+
+
+def _outcome(future: Future, source: MissionSource) -> MissionOutcome:
     # assess_text turns bad input into an outcome; anything else (a bug, a worker that died
     # with the task) fails this mission only.
     if future.status == "finished":
         return future.result()
-    return MissionOutcome(file, file_sha256(text), error=naming(file, future.exception()))
+    sha256 = None if source.text is None else file_sha256(source.text)
+    return MissionOutcome(source.file, sha256, error=naming(source.file, future.exception()))
 
 
-def _record(
+def _store(
     store: Store,
     batch_id: int,
     outcome: MissionOutcome,
     text: str | None,
-    progress: Callable[[MissionOutcome], None] | None,
+    operator: str | None,
 ) -> None:
     assessment_id = None
     if outcome.assessment is not None and text is not None:
@@ -124,6 +175,7 @@ def _record(
             text,
             file_format=file_format(text),
             name=Path(outcome.file).name,
+            operator=operator,
         )
         assessment_id = saved.assessment.id
     summary = outcome.summary()
@@ -136,18 +188,3 @@ def _record(
         error=outcome.error,
         assessment_id=assessment_id,
     )
-    if progress is not None:
-        progress(outcome)
-
-
-def _batch_config(
-    named: NamedMap, config: AssessmentConfig, cruise_speed_m_s: float
-) -> dict[str, object]:
-    return {
-        "map": named.name,
-        "threshold": config.threshold,
-        "period_steps_N": config.period_steps,
-        "horizon_T": config.horizon,
-        "solve_gains": config.solve_gains,
-        "cruise_speed_m_s": cruise_speed_m_s,
-    }

@@ -55,7 +55,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from prreach_gcs.batch import local_client, run_batch  # Dask loads only when it runs
+    # Dask loads only when the command runs.
+    from prreach_gcs.batch import local_client, read_sources, run_batch, write_summary
 
     if args.scheduler and args.workers:
         return _error("--workers sizes the local cluster; drop it with --scheduler")
@@ -73,15 +74,15 @@ def run(args: argparse.Namespace) -> int:
     bar = tqdm(total=len(args.paths), unit="mission", file=sys.stderr, disable=None)
     try:
         report = run_batch(
-            args.paths,
+            read_sources(args.paths),
             client=client,
             named=named,
             config=config,
             store=store,
-            out_dir=Path(args.out),
             cruise_speed_m_s=args.cruise_speed,
             progress=lambda outcome: bar.update(1),
         )
+        summary = write_summary(report, Path(args.out))
     finally:
         bar.close()
         _close(client)
@@ -91,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
     done = len(report.outcomes) - len(report.failed)
     print(
         f"batch {report.batch_id}: {done} assessed, {len(report.failed)} failed; "
-        f"summary in {report.summary_path}"
+        f"summary in {summary}"
     )
     return EXIT_SOME_FAILED if report.failed else EXIT_DONE
 

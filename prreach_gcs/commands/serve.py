@@ -60,6 +60,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--map", default="default", help="hazard map (default: embedded)")
     parser.add_argument(
+        "--dask-scheduler",
+        metavar="tcp://HOST:PORT",
+        help="run API batches there (default: a local cluster, made on the first batch)",
+    )
+    parser.add_argument(
         "--threshold",
         type=float,
         default=DEFAULTS.assessment.threshold,
@@ -108,7 +113,11 @@ def run(args: argparse.Namespace) -> int:
                 sysid=args.sysid,
                 operator=args.operator,
             )
-        http = None if args.http == "none" else service_api(args.http, store, service, args.map)
+        http = None
+        if args.http != "none":
+            http = service_api(
+                args.http, store, service, args.map, dask_scheduler=args.dask_scheduler
+            )
     except (MapDataError, ValueError, OSError) as error:
         print(f"prreach-gcs serve: error: {error}", file=sys.stderr)
         return 2

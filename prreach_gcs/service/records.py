@@ -27,12 +27,15 @@ def save_assessment(
     file_format: str = "plan",
     name: str | None = None,
     vehicle_id: int | None = None,
+    operator: str | None = None,
 ) -> StoredAssessment:
-    """Store ``assessment`` of the mission whose file text is ``mission_content``."""
+    """Store ``assessment`` of the mission whose file text is ``mission_content`` (submitted
+    by organisation ``operator``, if any)."""
     mission = store.add_mission(mission_content, file_format=file_format, name=name)
     record = store.add_assessment(
         mission.id,
         vehicle_id=vehicle_id,
+        operator=operator,
         threshold=assessment.config.threshold,
         **_figures(assessment),
     )

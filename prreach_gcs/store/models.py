@@ -295,6 +295,7 @@ class AssessmentBatch(Base):
     status: Mapped[BatchStatus] = mapped_column(
         enum_column(BatchStatus), default=BatchStatus.RUNNING
     )
+    operator: Mapped[str | None] = mapped_column(String(200), index=True)  # who submitted it
     total: Mapped[int] = mapped_column(Integer)
     config: Mapped[dict[str, Any]] = mapped_column(JSONType, default=dict)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utc_now)

@@ -17,6 +17,7 @@ from sqlalchemy import ColumnElement, Select, or_, select
 
 from prreach_gcs.store.models import (
     Assessment,
+    AssessmentBatch,
     AssessmentStatus,
     Base,
     Event,
@@ -73,6 +74,8 @@ def _visible(model: type[Base], operator: str) -> ColumnElement[bool]:
     """The condition that a row of ``model`` belongs to organisation ``operator``."""
     if model is Vehicle:
         return Vehicle.operator == operator
+    if model is AssessmentBatch:
+        return AssessmentBatch.operator == operator
     if model is Assessment:
         return or_(
             Assessment.operator == operator, Assessment.vehicle_id.in_(_org_vehicles(operator))

@@ -166,11 +166,13 @@ class Store:
         result: dict[str, Any],
         risks: Iterable[RiskRow] = (),
         vehicle_id: int | None = None,
+        operator: str | None = None,
     ) -> Assessment:
         """Store an assessment with its per-leg / cause / outcome breakdown."""
         assessment = Assessment(
             mission_id=mission_id,
             vehicle_id=vehicle_id,
+            operator=operator,
             risk=float(risk),
             success_probability=float(success_probability),
             threshold=float(threshold),
@@ -361,9 +363,13 @@ class Store:
         return self._all(query)
 
     # -- batches --------------------------------------------------------------------------
-    def start_batch(self, total: int, *, config: dict[str, Any] | None = None) -> AssessmentBatch:
+    def start_batch(
+        self, total: int, *, config: dict[str, Any] | None = None, operator: str | None = None
+    ) -> AssessmentBatch:
         with self.session() as session:
-            batch = AssessmentBatch(total=total, config=config or {}, status=BatchStatus.RUNNING)
+            batch = AssessmentBatch(
+                total=total, config=config or {}, status=BatchStatus.RUNNING, operator=operator
+            )
             session.add(batch)
             session.flush()
             return batch

@@ -29,7 +29,7 @@ def _stop(process: subprocess.Popen) -> None:
             process.wait()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def dask_scheduler(tmp_path_factory) -> Iterator[str]:
     """The address (``tcp://127.0.0.1:PORT``) of a scheduler with two one-thread workers."""
     directory = tmp_path_factory.mktemp("dask")

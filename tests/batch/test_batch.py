@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from dask.distributed import Client, get_task_stream
 
-from prreach_gcs.batch import run_batch
+from prreach_gcs.batch import read_sources, run_batch
 from prreach_gcs.cli import main
 from prreach_gcs.maps import load_map
 from prreach_gcs.service.assessment import AssessmentConfig
@@ -100,9 +100,8 @@ def test_the_map_goes_to_each_worker_once_and_each_mission_is_one_task(
     try:
         with Client(dask_scheduler) as client, get_task_stream(client) as stream:
             report = run_batch(
-                files[:3] * 2,  # six tasks over two workers
-                client=client, named=named, config=config, store=store,
-                out_dir=tmp_path / "out", cruise_speed_m_s=10.0,
+                read_sources(files[:3] * 2),  # six tasks over two workers
+                client=client, named=named, config=config, store=store, cruise_speed_m_s=10.0,
             )  # fmt: skip
     finally:
         store.dispose()

@@ -39,12 +39,14 @@ def upgrade() -> None:
             sa.Enum("running", "done", "failed", name="batchstatus", native_enum=False, length=32),
             nullable=False,
         ),
+        sa.Column("operator", sa.String(200), nullable=True),
         sa.Column("total", sa.Integer(), nullable=False),
         sa.Column("config", JSON, nullable=False),
         sa.Column("created_at", UTC_DATETIME, nullable=False),
         sa.Column("finished_at", UTC_DATETIME, nullable=True),
         sa.PrimaryKeyConstraint("id", name="pk_assessment_batches"),
     )
+    op.create_index("ix_assessment_batches_operator", "assessment_batches", ["operator"])
     op.create_table(
         "batch_items",
         sa.Column("id", sa.Integer(), nullable=False),
