@@ -150,6 +150,7 @@ def stack(postgres_database, tmp_path) -> Iterator[tuple[Stack, str]]:
         claim.release()
 
 
+@pytest.mark.postgres
 def test_each_service_command_runs_against_postgresql(stack, tmp_path):
     stack, url = stack
     if stack.services["db"]["healthcheck"]["test"][1] == "pg_isready":
