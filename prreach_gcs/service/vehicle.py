@@ -115,6 +115,8 @@ class VehicleSession:
         # False while another replica holds this vehicle's lease: then we only watch
         # (telemetry, mission, assessment) and never send it a command or a gain set.
         self.may_command = may_command
+        self._unanswered: set[Cause] = set()  # hazards seen while not commanding
+        self._took_command = threading.Event()  # set by the lease thread, read by telemetry
         self.vehicle_id = store.upsert_vehicle(key, system_id=sysid).id
         self.detector = HazardDetector(self.config.hazards, clock=clock)
         self.home: Home | None = None
@@ -279,6 +281,7 @@ class VehicleSession:
             self._event(EventKind.DISCONNECTED, silent_s=now_s - self._last_heartbeat_s)
         if self.connected and not self._armed and now_s >= self._next_poll_s:
             self._schedule_sync()
+        self._answer_unanswered(now_s)
 
     def _request_rates(self) -> None:
         """SET_MESSAGE_INTERVAL for the messages the hazard detector reads."""
@@ -404,6 +407,7 @@ class VehicleSession:
             return
         if not self.may_command():
             log.info("vehicle %d: %s seen; the leaseholder responds", self.sysid, change.cause)
+            self._unanswered.add(change.cause)
             return
         responder, planner = self.responder, self.planner
         if responder is None or planner is None:
@@ -418,19 +422,29 @@ class VehicleSession:
 
     def on_lease(self, held: bool) -> None:
         """This replica took (or lost) the vehicle's lease: carry on where the last holder
-        stopped, answering any hazard already present."""
+        stopped, answering any hazard already present (on the telemetry thread's next tick)."""
         self._event(EventKind.LEASE_TAKEN if held else EventKind.LEASE_LOST)
         if held and not self._stop.is_set():
             self._sync.submit(self._safely, self._request_rates)
-            self._respond.submit(self._safely, self._take_over)
+            self._respond.submit(self._safely, self._continue_gain_ids)
+            self._took_command.set()
 
-    def _take_over(self) -> None:
+    def _continue_gain_ids(self) -> None:
         responder = self.responder
         if responder is not None:  # the last holder may have flown gain ids since we assessed
             active = int(self._gain_params.get(GAIN_ID_PARAM).value)
             responder.gain_ids = itertools.count(active + 1)
-        for cause in sorted(self.detector.active):
-            self._on_hazard(HazardChange(cause, True, self.clock(), "present at lease take-over"))
+
+    def _answer_unanswered(self, now_s: float) -> None:
+        """Hazards seen while another replica commanded (or while our lease was short), once
+        we command: the last holder may not have answered them."""
+        if self._took_command.is_set():
+            self._took_command.clear()
+            self._unanswered |= self.detector.active
+        if self._unanswered and self.may_command():
+            causes, self._unanswered = self._unanswered & self.detector.active, set()
+            for cause in sorted(causes):
+                self._on_hazard(HazardChange(cause, True, now_s, "present on taking command"))
 
     def _respond_to(
         self,

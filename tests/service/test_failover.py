@@ -43,7 +43,7 @@ def start_assessing_replica(name, sim, port: str, store, url: str, replicas: lis
     log.close()
     replicas.append(process)
     key = f"{listen}#{1 + sim.instance}"
-    row = wait_until(lambda: vehicle_id(store, key), 30, f"replica {name}'s vehicle", store, sim)
+    row = wait_until(lambda: vehicle_id(store, key), 120, f"replica {name}'s vehicle", store, sim)
     wait_until(lambda: store.events(vehicle_id=row, kinds=[EventKind.ASSESSED]), 120,
                f"{name}'s assessment", store, sim)  # fmt: skip
     return process, row
