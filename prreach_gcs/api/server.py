@@ -14,6 +14,7 @@ from prreach_gcs.api.settings import ApiSettings
 from prreach_gcs.batch.runner import BatchRunner
 from prreach_gcs.service.fleet import GroundFleet
 from prreach_gcs.service.jobs import AssessmentQueue
+from prreach_gcs.service.plot import assessment_png
 from prreach_gcs.service.server import GroundService
 from prreach_gcs.store import Store
 
@@ -50,6 +51,7 @@ class ApiServer:
             log_level="info",
             access_log=access_log,
             lifespan="off",
+            log_config=None,  # the process owns logging (serve sets it up; tests capture it)
             timeout_graceful_shutdown=2,
         )
         self._server = uvicorn.Server(config)
@@ -83,19 +85,14 @@ class ApiServer:
 
 
 def service_api(
-    address: str,
-    store: Store,
-    service: GroundService | None,
-    map_name: str,
-    *,
-    dask_scheduler: str | None = None,
+    address: str, store: Store, service: GroundService | None, *, dask_scheduler: str | None = None
 ) -> ApiServer:
     """The API of ``serve``: over ``store``, with ``service``'s vehicles live when it runs;
     batches on ``dask_scheduler`` (default: a local cluster, made on the first batch)."""
     host, port = parse_address(address)
-    settings = ApiSettings(default_map=map_name)
+    settings = ApiSettings()
     fleet = None if service is None else GroundFleet(service)
-    queue = AssessmentQueue(store)
+    queue = AssessmentQueue(store, render_png=assessment_png)
     batches = BatchRunner(store, scheduler=dask_scheduler)
     app = create_app(settings, store=store, fleet=fleet, queue=queue, batches=batches)
     return ApiServer(app, host, port, on_stop=[queue.close, batches.close])

@@ -1,18 +1,44 @@
-"""An assessment as GeoJSON (RFC 7946, WGS84 longitude/latitude): the mission's route and
-every window's reach-set footprints per hazard cause."""
+"""What an assessment looks like: GeoJSON (RFC 7946, WGS84 longitude/latitude) of the
+mission's route and every window's reach-set footprints per hazard cause, and a PNG plot.
+
+The plot comes from a :data:`PngRenderer` the caller passes in: drawing belongs to the layer
+above the service (matplotlib), which the composition root (``serve``) hands down.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from prreach_gcs.geodesy import LocalFrame
+from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.service.assessment import MissionAssessment
 
-__all__ = ["assessment_geojson"]
+__all__ = ["Artifacts", "PngRenderer", "assessment_artifacts", "assessment_geojson"]
 
 DECIMALS = 7  # ~1 cm
+
+
+PngRenderer = Callable[[MissionAssessment, NamedMap], bytes]
+
+
+@dataclass(frozen=True)
+class Artifacts:
+    geometry: dict[str, Any]  # GeoJSON FeatureCollection
+    plot_png: bytes | None  # None when no renderer was given
+
+
+def assessment_artifacts(
+    assessment: MissionAssessment, named: NamedMap, render_png: PngRenderer | None
+) -> Artifacts:
+    """GeoJSON and plot of ``assessment`` over map ``named`` (which must have a frame)."""
+    if named.frame is None:
+        raise ValueError(f"map {named.name!r} has no geographic frame")
+    png = None if render_png is None else render_png(assessment, named)
+    return Artifacts(assessment_geojson(assessment, named.frame), png)
 
 
 def assessment_geojson(assessment: MissionAssessment, frame: LocalFrame) -> dict[str, Any]:

@@ -10,10 +10,10 @@ the result (figures, gain sets, GeoJSON and plot) or the error.
 from __future__ import annotations
 
 import functools
-import io
 import logging
 import multiprocessing
 import threading
+from collections.abc import Callable
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -28,7 +28,8 @@ from prreach_gcs.mission import (
     parse_wpl,
 )
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
-from prreach_gcs.service.geometry import assessment_geojson
+from prreach_gcs.service.errors import BadInputError
+from prreach_gcs.service.geometry import Artifacts, PngRenderer, assessment_artifacts
 from prreach_gcs.service.records import complete_submission
 from prreach_gcs.store import Assessment, AssessmentStatus, Store
 from prreach_gcs.store.submissions import queue_assessment, set_assessment_status
@@ -49,19 +50,21 @@ API_MAPS = ("default", "philadelphia")  # named maps with a geographic frame (no
 FILE_FORMATS = ("plan", "wpl")
 
 
-class SubmissionError(ValueError):
-    """A submission cannot be assessed; ``file``, ``item`` and ``field`` say where."""
+class SubmissionError(BadInputError):
+    """A submission cannot be assessed.  ``str()`` is the whole one-line message; ``file``,
+    ``item`` and ``field`` say where, ``reason`` what."""
 
     def __init__(
         self,
-        message: str,
+        reason: str,
         *,
         file: str | None = None,
         item: int | None = None,
         field: str | None = None,
+        message: str | None = None,
     ) -> None:
-        super().__init__(message)
-        self.file, self.item, self.field = file, item, field
+        super().__init__(message or (reason if file is None else f"{file}: {reason}"))
+        self.reason, self.file, self.item, self.field = reason, file, item, field
 
 
 @dataclass(frozen=True)
@@ -74,13 +77,6 @@ class AssessmentRequest:
     map_name: str = "default"
     config: AssessmentConfig = field(default_factory=AssessmentConfig)
     cruise_speed_m_s: float = DEFAULT_CRUISE_SPEED_M_S
-
-
-@dataclass(frozen=True)
-class JobResult:
-    assessment: MissionAssessment
-    geometry: dict[str, Any]
-    plot_png: bytes
 
 
 def make_request(
@@ -122,7 +118,7 @@ def parse_request(request: AssessmentRequest) -> Mission:
         return parse_plan(request.content, source=request.name)
     except MissionFormatError as error:
         raise SubmissionError(
-            error.reason, file=error.source, item=error.item, field=error.field
+            error.reason, file=error.source, item=error.item, field=error.field, message=str(error)
         ) from error
     except MissionError as error:
         raise SubmissionError(str(error), file=request.name) from error
@@ -133,11 +129,12 @@ def _map(name: str) -> NamedMap:
     return load_map(name)  # once per worker process
 
 
-def run_assessment(request: AssessmentRequest) -> JobResult:
+def run_assessment(
+    request: AssessmentRequest, render_png: PngRenderer | None
+) -> tuple[MissionAssessment, Artifacts]:
     """The whole assessment of ``request`` (what ``prreach-gcs assess`` computes), with its
-    GeoJSON and plot; runs in a worker process."""
-    from prreach_gcs.service.plot import plot_assessment  # matplotlib in workers only
-
+    GeoJSON and plot; runs in a worker process (``render_png`` must pickle: a module-level
+    function)."""
     named = _map(request.map_name)
     if named.frame is None:
         raise SubmissionError(f"map {request.map_name!r} has no geographic frame")
@@ -145,17 +142,22 @@ def run_assessment(request: AssessmentRequest) -> JobResult:
     assessment = assess_mission(
         mission, named.maps, named.frame, config=request.config, map_name=named.name
     )
-    outcome = request.config.primary_outcome
-    png = io.BytesIO()
-    plot_assessment(assessment, named.maps[outcome], png, outcome=outcome)
-    return JobResult(assessment, assessment_geojson(assessment, named.frame), png.getvalue())
+    return assessment, assessment_artifacts(assessment, named, render_png)
 
 
 class AssessmentQueue:
-    """Runs submissions on ``workers`` processes; :meth:`close` fails what never ran."""
+    """Runs submissions on ``workers`` processes; :meth:`close` fails what never ran.
+    ``render_png`` draws each assessment's plot (none stored without it)."""
 
-    def __init__(self, store: Store, *, workers: int = 1, pool: Executor | None = None) -> None:
-        self.store = store
+    def __init__(
+        self,
+        store: Store,
+        *,
+        render_png: PngRenderer | None = None,
+        workers: int = 1,
+        pool: Executor | None = None,
+    ) -> None:
+        self.store, self.render_png = store, render_png
         # spawn, not fork: the service process has link and HTTP threads a fork would copy
         # mid-flight.
         context = multiprocessing.get_context("spawn")
@@ -163,7 +165,8 @@ class AssessmentQueue:
         self._pool = pool or ProcessPoolExecutor(workers, mp_context=context)
         self._dispatch = ThreadPoolExecutor(workers, thread_name_prefix="assess")
         self._pending: set[int] = set()
-        self._lock = threading.Lock()
+        self._closed = False
+        self._lock = threading.Lock()  # the store writes of results, and closing
 
     def submit(self, request: AssessmentRequest, *, operator: str | None) -> Assessment:
         """Store ``request``'s mission and a queued assessment, and queue the solve."""
@@ -180,39 +183,45 @@ class AssessmentQueue:
         return record
 
     def _run(self, assessment_id: int, request: AssessmentRequest) -> None:
+        self._write(set_assessment_status, assessment_id, AssessmentStatus.RUNNING)
         try:
-            set_assessment_status(self.store, assessment_id, AssessmentStatus.RUNNING)
-            result = self._pool.submit(run_assessment, request).result()
-            complete_submission(
-                self.store,
-                assessment_id,
-                result.assessment,
-                geometry=result.geometry,
-                plot_png=result.plot_png,
-            )
+            assessment, artifacts = self._pool.submit(
+                run_assessment, request, self.render_png
+            ).result()
         except Exception as error:  # any failure is the submission's outcome, not a crash
             log.warning("assessment %d failed: %s", assessment_id, error)
-            set_assessment_status(
-                self.store, assessment_id, AssessmentStatus.FAILED, error=_describe(error)
-            )
-        finally:
-            with self._lock:
+            self._write(set_assessment_status, assessment_id, AssessmentStatus.FAILED,
+                        error=_describe(error), final=True)  # fmt: skip
+            return
+        self._write(complete_submission, assessment_id, assessment, artifacts, final=True)
+
+    def _write(
+        self, write: Callable[..., Any], assessment_id: int, *args: Any, final: bool = False,
+        **kwargs: Any,
+    ) -> None:  # fmt: skip
+        """``write(store, assessment_id, ...)`` unless closed: nothing lands after :meth:`close`."""
+        with self._lock:
+            if self._closed:
+                return
+            write(self.store, assessment_id, *args, **kwargs)
+            if final:
                 self._pending.discard(assessment_id)
 
     def close(self) -> None:
         """Stop taking work; what is still queued or running is marked failed."""
+        with self._lock:
+            self._closed = True
+            unfinished = sorted(self._pending)
+            for assessment_id in unfinished:
+                set_assessment_status(
+                    self.store,
+                    assessment_id,
+                    AssessmentStatus.FAILED,
+                    error="the service stopped before this assessment finished; submit it again",
+                )
         self._dispatch.shutdown(wait=False, cancel_futures=True)
         if self._owns_pool:
             self._pool.shutdown(wait=False, cancel_futures=True)
-        with self._lock:
-            unfinished = sorted(self._pending)
-        for assessment_id in unfinished:
-            set_assessment_status(
-                self.store,
-                assessment_id,
-                AssessmentStatus.FAILED,
-                error="the service stopped before this assessment finished; submit it again",
-            )
 
 
 def _describe(error: BaseException) -> str:

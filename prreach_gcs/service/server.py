@@ -15,6 +15,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 from prreach_gcs.link import LinkRouter, MavlinkEndpoint
 from prreach_gcs.maps.registry import NamedMap
+from prreach_gcs.service.geometry import PngRenderer
 from prreach_gcs.service.lease import LeaseKeeper, vehicle_lease_key
 from prreach_gcs.service.vehicle import ServiceConfig, VehicleSession
 from prreach_gcs.store import Store
@@ -64,9 +65,11 @@ class GroundService:
         compid: int = 190,
         workers: int = 2,
         operator: str | None = None,
+        render_png: PngRenderer | None = None,
     ) -> None:
         self.store, self.map = store, hazard_map
         self.operator = operator  # the organisation its newly heard vehicles are assigned to
+        self.render_png = render_png
         self.config = config or ServiceConfig()
         self.sysid = sysid
         self.solver_pool = ThreadPoolExecutor(workers, thread_name_prefix="prr-solve")
@@ -141,6 +144,7 @@ class GroundService:
                 solver_pool=self.solver_pool,
                 config=self.config,
                 may_command=lambda: self.leases.holds(lease, for_s=COMMAND_MARGIN_S),
+                render_png=self.render_png,
             )
             self.sessions[key].start()
             self.leases.watch(lease, self.sessions[key].on_lease)

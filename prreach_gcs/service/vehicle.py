@@ -41,9 +41,10 @@ from prreach_gcs.mission import Home, Mission, MissionError, format_plan
 from prreach_gcs.service.arm import arm_decision
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
 from prreach_gcs.service.convert import mission_from_link_items
+from prreach_gcs.service.geometry import PngRenderer, assessment_artifacts
 from prreach_gcs.service.hazards import HazardChange, HazardConfig, HazardDetector
 from prreach_gcs.service.online import OnlinePlanner
-from prreach_gcs.service.records import save_assessment
+from prreach_gcs.service.records import save_artifacts_of, save_assessment
 from prreach_gcs.service.response import HazardResponder, VehicleState
 from prreach_gcs.service.telemetry import sample_from_message
 from prreach_gcs.store import EventKind, Store
@@ -105,6 +106,7 @@ class VehicleSession:
         config: ServiceConfig | None = None,
         clock: Callable[[], float] = time.monotonic,
         may_command: Callable[[], bool] = lambda: True,
+        render_png: PngRenderer | None = None,
     ) -> None:
         if hazard_map.frame is None:
             raise ValueError(f"map {hazard_map.name!r} has no geographic frame")
@@ -117,6 +119,7 @@ class VehicleSession:
         self.may_command = may_command
         self._unanswered: set[Cause] = set()  # hazards seen while not commanding
         self._took_command = threading.Event()  # set by the lease thread, read by telemetry
+        self.render_png = render_png  # the plot of each assessment, if given
         self.vehicle_id = store.upsert_vehicle(key, system_id=sysid).id
         self.detector = HazardDetector(self.config.hazards, clock=clock)
         self.home: Home | None = None
@@ -374,6 +377,12 @@ class VehicleSession:
             threshold=config.threshold,
         )
         self.assessed.set()
+        # After the figures: drawing takes a while, and the API's links need it only later.
+        save_artifacts_of(
+            self.store,
+            saved.assessment.id,
+            assessment_artifacts(assessment, self.map, self.render_png),
+        )
 
     def _responder(
         self, planner: OnlinePlanner, offline: dict[Cause, np.ndarray]

@@ -11,10 +11,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, TypeVar, cast
 
-from sqlalchemy import ColumnElement, Select, or_, select
+from sqlalchemy import ColumnElement, Select, or_, select, text
 
+from prreach_gcs.store.access import AuditEntry
 from prreach_gcs.store.models import (
     Assessment,
     AssessmentBatch,
@@ -33,12 +34,13 @@ from prreach_gcs.store.store import NotFoundError, Store
 __all__ = [
     "Page",
     "Scope",
-    "TimeRange",
+    "Window",
     "active_gain_set",
     "find",
     "latest_event",
     "latest_event_id",
     "list_page",
+    "ping",
     "scoped",
     "tail_events",
 ]
@@ -55,8 +57,12 @@ class Scope:
 
 
 @dataclass(frozen=True)
-class TimeRange:
-    since: datetime | None = None
+class Window:
+    """Which page of a list: ``limit`` rows with ids below ``before_id``, in a time range."""
+
+    limit: int
+    before_id: int | None = None
+    since: datetime | None = None  # inclusive
     until: datetime | None = None
 
 
@@ -66,7 +72,7 @@ class Page(Generic[T]):
     next_before_id: int | None  # pass as ``before_id`` for the next page; None at the end
 
 
-def _org_vehicles(operator: str) -> Select[tuple[int]]:
+def _org_vehicles(operator: str) -> Select[Any]:
     return select(Vehicle.id).where(Vehicle.operator == operator)
 
 
@@ -86,9 +92,16 @@ def _visible(model: type[Base], operator: str) -> ColumnElement[bool]:
             GainSet.vehicle_id.in_(_org_vehicles(operator)),
             GainSet.assessment_id.in_(own_assessments),
         )
+    if model is AuditEntry:
+        return AuditEntry.operator == operator
     if model in (Event, Flight):
-        return model.vehicle_id.in_(_org_vehicles(operator))  # type: ignore[attr-defined]
+        vehicle_id: ColumnElement[int] = cast(Any, model).vehicle_id
+        return vehicle_id.in_(_org_vehicles(operator))
     raise TypeError(f"no organisation rule for {model.__name__}")
+
+
+def _id(model: type[Base]) -> Any:
+    return cast(Any, model).id  # every table here has an integer primary key ``id``
 
 
 def scoped(query: Select[Any], model: type[Base], scope: Scope) -> Select[Any]:
@@ -101,14 +114,15 @@ _TIME_COLUMN = {
     Event: Event.wall_time,
     Flight: Flight.started_at,
     GainSet: GainSet.created_at,
+    AuditEntry: AuditEntry.at,
 }
 
 
 def find(store: Store, model: type[Row], row_id: int, scope: Scope) -> Row:
     """Row ``row_id`` of ``model`` if ``scope`` may see it, else :class:`NotFoundError`."""
-    query = scoped(select(model).where(model.id == row_id), model, scope)  # type: ignore[attr-defined]
+    query = scoped(select(model).where(_id(model) == row_id), model, scope)
     with store.session() as session:
-        row = session.scalars(query).one_or_none()
+        row: Row | None = session.scalars(query).one_or_none()
     if row is None:
         raise NotFoundError(f"no {model.__tablename__.rstrip('s').replace('_', ' ')} {row_id}")
     return row
@@ -118,10 +132,8 @@ def list_page(
     store: Store,
     model: type[Row],
     scope: Scope,
+    window: Window,
     *,
-    limit: int,
-    before_id: int | None = None,
-    times: TimeRange = TimeRange(),
     operator: str | None = None,
     vehicle_id: int | None = None,
     flight_id: int | None = None,
@@ -131,15 +143,16 @@ def list_page(
     kinds: Sequence[EventKind] | None = None,
 ) -> Page[Row]:
     """One page of ``model``'s rows that ``scope`` may see, with the filters that apply to it."""
-    table_id = model.id  # type: ignore[attr-defined]
-    query = scoped(select(model), model, scope).order_by(table_id.desc()).limit(limit + 1)
-    if before_id is not None:
-        query = query.where(table_id < before_id)
+    table_id = _id(model)
+    query = scoped(select(model), model, scope).order_by(table_id.desc())
+    query = query.limit(window.limit + 1)
+    if window.before_id is not None:
+        query = query.where(table_id < window.before_id)
     column = _TIME_COLUMN[model]
-    if times.since is not None:
-        query = query.where(column >= times.since)
-    if times.until is not None:
-        query = query.where(column < times.until)
+    if window.since is not None:
+        query = query.where(column >= window.since)
+    if window.until is not None:
+        query = query.where(column < window.until)
     query = _filters(query, model, operator, vehicle_id, flight_id, assessment_id)
     if verdict is not None:
         query = query.where(Assessment.verdict == verdict)
@@ -149,9 +162,9 @@ def list_page(
         query = query.where(Event.kind.in_(list(kinds)))
     with store.session() as session:
         rows = list(session.scalars(query))
-    more = len(rows) > limit
-    rows = rows[:limit]
-    return Page(rows, rows[-1].id if more else None)  # type: ignore[attr-defined]
+    more = len(rows) > window.limit
+    rows = rows[: window.limit]
+    return Page(rows, cast(Any, rows[-1]).id if more else None)
 
 
 def _filters(
@@ -207,3 +220,9 @@ def active_gain_set(store: Store, vehicle_id: int) -> GainSet | None:
     )
     with store.session() as session:
         return session.scalars(query).first()
+
+
+def ping(store: Store) -> None:
+    """Raise :class:`sqlalchemy.exc.SQLAlchemyError` unless the database answers."""
+    with store.engine.connect() as connection:
+        connection.execute(text("SELECT 1"))

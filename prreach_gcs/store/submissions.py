@@ -1,8 +1,8 @@
-"""Assessments submitted through the API: queued, then running, then done or failed.
+"""Assessments submitted through the API (queued, running, done or failed) and artifacts.
 
 A submission is an :class:`~prreach_gcs.store.models.Assessment` row from the start (so its id
 answers at once); the worker fills in the figures with :func:`complete_assessment`.  The
-GeoJSON and the plot it made are kept beside it in :class:`AssessmentArtifacts`.
+GeoJSON and the plot of any assessment are kept beside it in :class:`AssessmentArtifacts`.
 """
 
 from __future__ import annotations
@@ -27,7 +27,9 @@ __all__ = [
     "AssessmentArtifacts",
     "artifacts",
     "complete_assessment",
+    "has_artifacts",
     "queue_assessment",
+    "save_artifacts",
     "set_assessment_status",
 ]
 
@@ -39,7 +41,7 @@ class AssessmentArtifacts(Base):
 
     assessment_id: Mapped[int] = mapped_column(ForeignKey("assessments.id"), primary_key=True)
     geometry: Mapped[dict[str, Any]] = mapped_column(JSONType)
-    plot_png: Mapped[bytes] = mapped_column(LargeBinary)
+    plot_png: Mapped[bytes | None] = mapped_column(LargeBinary)
 
 
 def queue_assessment(
@@ -77,10 +79,8 @@ def complete_assessment(
     engine_version: str,
     result: dict[str, Any],
     risks: Iterable[RiskRow],
-    geometry: dict[str, Any],
-    plot_png: bytes,
 ) -> Assessment:
-    """Fill in a queued or running assessment's figures and artifacts; status ``done``."""
+    """Fill in a queued or running assessment's figures; status ``done``."""
     with store.session() as session:
         record = session.get(Assessment, assessment_id)
         if record is None:
@@ -92,11 +92,29 @@ def complete_assessment(
             AssessmentRisk(leg=row.leg, cause=row.cause, outcome=row.outcome, risk=float(row.risk))
             for row in risks
         ]
-        session.add(
-            AssessmentArtifacts(assessment_id=assessment_id, geometry=geometry, plot_png=plot_png)
-        )
         session.flush()
         return record
+
+
+def save_artifacts(
+    store: Store, assessment_id: int, *, geometry: dict[str, Any], plot_png: bytes | None
+) -> AssessmentArtifacts:
+    """Keep (or replace) what assessment ``assessment_id`` looks like."""
+    with store.session() as session:
+        found = session.get(AssessmentArtifacts, assessment_id)
+        if found is None:
+            found = AssessmentArtifacts(assessment_id=assessment_id)
+            session.add(found)
+        found.geometry, found.plot_png = geometry, plot_png
+        session.flush()
+        return found
+
+
+def has_artifacts(store: Store, assessment_id: int) -> bool:
+    """Whether assessment ``assessment_id``'s GeoJSON and plot are stored (without loading them)."""
+    key = AssessmentArtifacts.assessment_id
+    with store.session() as session:
+        return session.scalar(select(key).where(key == assessment_id)) is not None
 
 
 def artifacts(store: Store, assessment_id: int) -> AssessmentArtifacts | None:

@@ -5,19 +5,10 @@ from __future__ import annotations
 
 import time
 
-import pytest
-
 from prreach_gcs.service.lease import LeaseKeeper, lease_holders
 from sim.harness import poll_until
-from tests.store.conftest import opener
 
 VEHICLE = "mavlink:1"
-
-
-@pytest.fixture(params=["sqlite", pytest.param("postgresql", marks=pytest.mark.postgres)])
-def open_store(request, tmp_path):
-    with opener(request.param, tmp_path) as factory:
-        yield factory
 
 
 class Changes(list):

@@ -21,6 +21,7 @@ from prreach_gcs.store.migrate import (
     upgrade,
 )
 from prreach_gcs.store.models import Base
+from tests.conftest import drop_schema
 
 DATA = Path(__file__).with_name("data")
 NOW = datetime(2026, 12, 1, 12, 0, tzinfo=UTC)
@@ -139,8 +140,6 @@ def test_the_baseline_revision_is_the_pre_migration_schema(empty_database, tmp_p
         engine.dispose()
         legacy_engine.dispose()
         if schema is not None:
-            from tests.store.conftest import drop_schema
-
             drop_schema(schema + "_legacy")
 
 

@@ -14,7 +14,7 @@ import anyio
 from fastapi import APIRouter, Query, Request, Response
 
 from prreach_gcs.api.deps import Caller, OperatorCaller, QueueDep, Reader, StoreDep
-from prreach_gcs.api.paging import PagingDep, TimesDep, page_of
+from prreach_gcs.api.params import IdFilter, RecordId, WindowDep, page_of
 from prreach_gcs.api.problems import ProblemError
 from prreach_gcs.api.schemas import (
     API_PREFIX,
@@ -52,12 +52,11 @@ MISSION_BODY = {
 def list_assessments(
     caller: Reader,
     store: StoreDep,
-    paging: PagingDep,
-    times: TimesDep,
+    window: WindowDep,
     operator: Annotated[
         str | None, Query(description="submitted by or for this organisation")
     ] = None,
-    vehicle_id: int | None = None,
+    vehicle_id: IdFilter = None,
     verdict: Verdict | None = None,
     status: AssessmentStatus | None = None,
 ) -> Page[AssessmentSummary]:
@@ -65,9 +64,7 @@ def list_assessments(
         store,
         Assessment,
         caller.scope,
-        limit=paging.limit,
-        before_id=paging.before_id,
-        times=times,
+        window,
         operator=operator,
         vehicle_id=vehicle_id,
         verdict=verdict,
@@ -149,27 +146,16 @@ def _text(body: bytes, name: str) -> str:
 def _bad_mission(error: SubmissionError) -> ProblemError:
     where = {"file": error.file, "item": error.item, "field": error.field}
     return ProblemError(
-        422,
-        str(error) if error.file is None else _located(error),
-        errors=[{"location": "body", "message": str(error), **where}],
+        422, str(error), errors=[{"location": "body", "message": error.reason, **where}]
     )
 
 
-def _located(error: SubmissionError) -> str:
-    parts = [error.file or "mission"]
-    if error.item is not None:
-        parts.append(f"item {error.item}")
-    if error.field is not None:
-        parts.append(f"field {error.field!r}")
-    return f"{': '.join([parts[0], ', '.join(parts[1:])] if len(parts) > 1 else parts)}: {error}"
-
-
 @router.get("/{assessment_id}", summary="An assessment: status, verdict, risks, gain sets")
-def get_assessment(assessment_id: int, caller: Reader, store: StoreDep) -> AssessmentDetail:
+def get_assessment(assessment_id: RecordId, caller: Reader, store: StoreDep) -> AssessmentDetail:
     return assessment_detail(find(store, Assessment, assessment_id, caller.scope), store)
 
 
-def _artifacts(store: Store, assessment_id: int, caller: Caller) -> AssessmentArtifacts:
+def _artifacts(store: Store, assessment_id: RecordId, caller: Caller) -> AssessmentArtifacts:
     record = find(store, Assessment, assessment_id, caller.scope)
     found = artifacts(store, assessment_id)
     if found is None:
@@ -183,7 +169,7 @@ def _artifacts(store: Store, assessment_id: int, caller: Caller) -> AssessmentAr
     summary="The mission and each window's reach-set footprints per cause (GeoJSON, WGS84)",
     responses={200: {"content": {GEOJSON: {"schema": {"type": "object"}}}}},
 )
-def get_geometry(assessment_id: int, caller: Reader, store: StoreDep) -> Response:
+def get_geometry(assessment_id: RecordId, caller: Reader, store: StoreDep) -> Response:
     geometry = _artifacts(store, assessment_id, caller).geometry
     return Response(json.dumps(geometry), media_type=GEOJSON)
 
@@ -193,5 +179,8 @@ def get_geometry(assessment_id: int, caller: Reader, store: StoreDep) -> Respons
     summary="The map, the mission and its reach sets (PNG)",
     responses={200: {"content": {"image/png": {}}}},
 )
-def get_plot(assessment_id: int, caller: Reader, store: StoreDep) -> Response:
-    return Response(_artifacts(store, assessment_id, caller).plot_png, media_type="image/png")
+def get_plot(assessment_id: RecordId, caller: Reader, store: StoreDep) -> Response:
+    png = _artifacts(store, assessment_id, caller).plot_png
+    if png is None:
+        raise ProblemError(404, f"assessment {assessment_id} has no plot (none was drawn)")
+    return Response(png, media_type="image/png")

@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from prreach_gcs.api.deps import Reader, StoreDep
-from prreach_gcs.api.paging import PagingDep, TimesDep, page_of
+from prreach_gcs.api.params import IdFilter, RecordId, WindowDep, page_of
 from prreach_gcs.api.schemas import FlightPublic, Page
 from prreach_gcs.api.views import flight_view
 from prreach_gcs.store import Flight
@@ -18,18 +18,15 @@ router = APIRouter(prefix="/flights", tags=["flights"])
 def list_flights(
     caller: Reader,
     store: StoreDep,
-    paging: PagingDep,
-    times: TimesDep,
-    vehicle_id: int | None = None,
+    window: WindowDep,
+    vehicle_id: IdFilter = None,
     operator: str | None = None,
 ) -> Page[FlightPublic]:
     page = list_page(
         store,
         Flight,
         caller.scope,
-        limit=paging.limit,
-        before_id=paging.before_id,
-        times=times,
+        window,
         vehicle_id=vehicle_id,
         operator=operator,
     )
@@ -37,5 +34,5 @@ def list_flights(
 
 
 @router.get("/{flight_id}", summary="A flight")
-def get_flight(flight_id: int, caller: Reader, store: StoreDep) -> FlightPublic:
+def get_flight(flight_id: RecordId, caller: Reader, store: StoreDep) -> FlightPublic:
     return flight_view(find(store, Flight, flight_id, caller.scope))

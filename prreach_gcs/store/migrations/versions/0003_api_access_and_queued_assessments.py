@@ -74,7 +74,7 @@ def upgrade() -> None:
         "assessment_artifacts",
         sa.Column("assessment_id", sa.Integer(), nullable=False),
         sa.Column("geometry", JSON, nullable=False),
-        sa.Column("plot_png", sa.LargeBinary(), nullable=False),
+        sa.Column("plot_png", sa.LargeBinary(), nullable=True),
         sa.ForeignKeyConstraint(
             ["assessment_id"],
             ["assessments.id"],
