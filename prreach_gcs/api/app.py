@@ -21,7 +21,6 @@ from prreach_gcs.api.problems import PROBLEM_JSON, install_problem_handlers
 from prreach_gcs.api.routes import api_router, health
 from prreach_gcs.api.schemas import API_PREFIX, ProblemDetails
 from prreach_gcs.api.settings import ApiSettings
-from prreach_gcs.batch.runner import BatchRunner
 from prreach_gcs.service.fleet import Fleet
 from prreach_gcs.service.jobs import AssessmentQueue
 from prreach_gcs.store import Store
@@ -43,11 +42,9 @@ def create_app(
     store: Store,
     fleet: Fleet | None = None,
     queue: AssessmentQueue | None = None,
-    batches: BatchRunner | None = None,
 ) -> FastAPI:
     """The API over ``store``; ``fleet`` gives live vehicle state (``None``: database only),
-    ``queue`` runs submitted assessments and ``batches`` submitted batches (``None``: those
-    submissions answer 503)."""
+    ``queue`` runs submitted assessments (``None``: submissions answer 503)."""
     settings = settings or ApiSettings()
     app = FastAPI(
         title="PRReach ground risk service",
@@ -58,7 +55,7 @@ def create_app(
         redoc_url=None,
     )
     app.state.settings, app.state.store = settings, store
-    app.state.fleet, app.state.queue, app.state.batches = fleet, queue, batches
+    app.state.fleet, app.state.queue = fleet, queue
     install_problem_handlers(app)
     app.include_router(health.router)
     app.include_router(api_router, prefix=API_PREFIX, responses=ERROR_RESPONSES)

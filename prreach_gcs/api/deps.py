@@ -16,7 +16,6 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from prreach_gcs.api.problems import ProblemError
 from prreach_gcs.api.settings import ApiSettings
-from prreach_gcs.batch.runner import BatchRunner
 from prreach_gcs.service.fleet import Fleet
 from prreach_gcs.service.jobs import AssessmentQueue
 from prreach_gcs.store import ApiToken, Role, Store
@@ -26,7 +25,6 @@ from prreach_gcs.store.queries import Scope
 __all__ = [
     "AdminCaller",
     "AuditReader",
-    "BatchesDep",
     "Caller",
     "FleetDep",
     "OperatorCaller",
@@ -56,18 +54,10 @@ def get_queue(request: Request) -> AssessmentQueue:
     return queue
 
 
-def get_batches(request: Request) -> BatchRunner:
-    batches = request.app.state.batches
-    if batches is None:
-        raise ProblemError(503, "this service runs no assessment batches")
-    return batches
-
-
 StoreDep = Annotated[Store, Depends(get_store)]
 SettingsDep = Annotated[ApiSettings, Depends(get_settings)]
 FleetDep = Annotated[Fleet | None, Depends(get_fleet)]
 QueueDep = Annotated[AssessmentQueue, Depends(get_queue)]
-BatchesDep = Annotated[BatchRunner, Depends(get_batches)]
 
 bearer = HTTPBearer(
     auto_error=False,

@@ -11,7 +11,6 @@ from fastapi import FastAPI
 
 from prreach_gcs.api.app import create_app
 from prreach_gcs.api.settings import ApiSettings
-from prreach_gcs.batch.runner import BatchRunner
 from prreach_gcs.service.fleet import GroundFleet
 from prreach_gcs.service.jobs import AssessmentQueue
 from prreach_gcs.service.plot import assessment_png
@@ -84,15 +83,11 @@ class ApiServer:
             close()
 
 
-def service_api(
-    address: str, store: Store, service: GroundService | None, *, dask_scheduler: str | None = None
-) -> ApiServer:
-    """The API of ``serve``: over ``store``, with ``service``'s vehicles live when it runs;
-    batches on ``dask_scheduler`` (default: a local cluster, made on the first batch)."""
+def service_api(address: str, store: Store, service: GroundService | None) -> ApiServer:
+    """The API of ``serve``: over ``store``, with ``service``'s vehicles live when it runs."""
     host, port = parse_address(address)
     settings = ApiSettings()
     fleet = None if service is None else GroundFleet(service)
     queue = AssessmentQueue(store, render_png=assessment_png)
-    batches = BatchRunner(store, scheduler=dask_scheduler)
-    app = create_app(settings, store=store, fleet=fleet, queue=queue, batches=batches)
-    return ApiServer(app, host, port, on_stop=[queue.close, batches.close])
+    app = create_app(settings, store=store, fleet=fleet, queue=queue)
+    return ApiServer(app, host, port, on_stop=[queue.close])

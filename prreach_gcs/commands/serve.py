@@ -61,11 +61,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--map", default="default", help="hazard map (default: embedded)")
     parser.add_argument(
-        "--dask-scheduler",
-        metavar="tcp://HOST:PORT",
-        help="run API batches there (default: a local cluster, made on the first batch)",
-    )
-    parser.add_argument(
         "--threshold",
         type=float,
         default=DEFAULTS.assessment.threshold,
@@ -115,9 +110,7 @@ def run(args: argparse.Namespace) -> int:
                 operator=args.operator,
                 render_png=assessment_png,
             )
-        http = None
-        if args.http != "none":
-            http = service_api(args.http, store, service, dask_scheduler=args.dask_scheduler)
+        http = None if args.http == "none" else service_api(args.http, store, service)
     except (MapDataError, ValueError, OSError) as error:
         print(f"prreach-gcs serve: error: {error}", file=sys.stderr)
         return 2

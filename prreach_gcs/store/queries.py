@@ -18,7 +18,6 @@ from sqlalchemy import ColumnElement, Select, or_, select, text
 from prreach_gcs.store.access import AuditEntry
 from prreach_gcs.store.models import (
     Assessment,
-    AssessmentBatch,
     AssessmentStatus,
     Base,
     Event,
@@ -80,8 +79,6 @@ def _visible(model: type[Base], operator: str) -> ColumnElement[bool]:
     """The condition that a row of ``model`` belongs to organisation ``operator``."""
     if model is Vehicle:
         return Vehicle.operator == operator
-    if model is AssessmentBatch:
-        return AssessmentBatch.operator == operator
     if model is Assessment:
         return or_(
             Assessment.operator == operator, Assessment.vehicle_id.in_(_org_vehicles(operator))
