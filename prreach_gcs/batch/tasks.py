@@ -11,9 +11,8 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass
 
-from prreach_gcs.engine.errors import EngineError
 from prreach_gcs.maps.registry import NamedMap
-from prreach_gcs.mission import MissionError, parse_mission
+from prreach_gcs.mission import parse_mission
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
 
 __all__ = ["MissionOutcome", "assess_text", "file_sha256", "naming"]
@@ -60,7 +59,9 @@ def assess_text(
         assessment = assess_mission(
             mission, named.maps, named.frame, config=config, map_name=named.name
         )
-    except (MissionError, EngineError, ValueError) as error:
+    except ValueError as error:  # bad mission files and degenerate geometry (the engine's
+        # errors subclass ValueError or RuntimeError; other failures fail the task, and the
+        # driver records them just the same)
         return MissionOutcome(file, sha256, error=naming(file, error))
     return MissionOutcome(file, sha256, assessment=assessment)
 

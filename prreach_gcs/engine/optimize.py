@@ -29,14 +29,19 @@ from scipy.linalg import eig
 from scipy.optimize import OptimizeResult, minimize
 
 from prreach_gcs.engine.dynamics import N_INPUTS, N_STATES, LinearModel, spectral_radius
-from prreach_gcs.engine.errors import EngineError, GeometryError, InfeasibleError, check_matrix
+from prreach_gcs.engine.errors import (
+    ArgumentError,
+    GeometryError,
+    InfeasibleError,
+    check_matrix,
+)
 from prreach_gcs.engine.hazard import HazardMap
 from prreach_gcs.engine.polygon import DifferentiableIntegrand, PolygonIntegrand
 from prreach_gcs.engine.reach import Conops, Footprints, footprints, reach_operators, reach_tangents
 from prreach_gcs.engine.risk import step_risk, step_risk_with_gradient, total_risk
 
 __all__ = [
-    "DEFAULT_DECAY_RATE_S",
+    "DEFAULT_DECAY_RATE_PER_S",
     "Form",
     "GainEvaluation",
     "GainSolution",
@@ -52,7 +57,7 @@ Form = Literal["k", "paper"]
 # Required closed-loop decay: every mode of D must shrink at least this fast (1/s), i.e.
 # spectral_radius(D) <= exp(-rate * dt).  Schur stability with a margin, so a solution on the
 # boundary is not "stable" by rounding.
-DEFAULT_DECAY_RATE_S = 0.1
+DEFAULT_DECAY_RATE_PER_S = 0.1
 # A step risk "holds" when p_k <= r_k + ROUNDING * scale.  Thresholds and risks come from
 # different computations (nominal LQR, the flown gains), so a step whose risk cannot change
 # (a footprint inside one uniform map cell) meets its threshold with equality only up to
@@ -350,7 +355,7 @@ def _parametrisation(
     elif form == "paper":
         directions = np.eye(n * n).reshape(n * n, n, n)
     else:
-        raise EngineError(f"unknown optimisation form {form!r}; choose 'k' or 'paper'")
+        raise ArgumentError(f"unknown optimisation form {form!r}; choose 'k' or 'paper'")
     return D0, directions
 
 
@@ -363,7 +368,7 @@ def solve_prr(
     *,
     form: Form = "k",
     hazard_map: HazardMap | None = None,
-    decay_rate_s: float = DEFAULT_DECAY_RATE_S,
+    decay_rate_per_s: float = DEFAULT_DECAY_RATE_PER_S,
     K_start: np.ndarray | None = None,
     cap_at_baseline: bool = True,
     gradients: Literal["exact", "finite-difference"] = "exact",
@@ -420,10 +425,10 @@ def solve_prr(
     K_ref = check_matrix("K_ref", K_ref, (N_INPUTS, N_STATES))
     thresholds = check_matrix("thresholds", thresholds, (conops.horizon,))
     if not 0 <= reaction_steps < conops.horizon:
-        raise EngineError(
+        raise ArgumentError(
             f"reaction_steps must be in [0, {conops.horizon - 1}], got {reaction_steps}"
         )
-    rho_max = float(np.exp(-decay_rate_s * model.dt)) if model.dt else 1.0
+    rho_max = float(np.exp(-decay_rate_per_s * model.dt)) if model.dt else 1.0
     D0, directions = _parametrisation(form, model, K_ref)
     objective = _Objective(model, conops, integrand, D0, directions)
     baseline = evaluate_gain(model, conops, K_ref, integrand)

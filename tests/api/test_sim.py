@@ -19,11 +19,11 @@ from prreach_gcs.api.server import ApiServer
 from prreach_gcs.link import MavlinkEndpoint, MissionClient, ParamClient, wait_for
 from prreach_gcs.maps import load_map
 from prreach_gcs.mission import load_mission
+from prreach_gcs.report.assessment import assessment_png
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.convert import link_items_from_mission
 from prreach_gcs.service.fleet import GroundFleet
 from prreach_gcs.service.hazards import HazardConfig
-from prreach_gcs.service.plot import assessment_png
 from prreach_gcs.service.server import GroundService
 from prreach_gcs.service.vehicle import ServiceConfig
 from prreach_gcs.store import EventKind

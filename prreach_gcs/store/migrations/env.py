@@ -5,7 +5,7 @@ use during development (``alembic -x url=... revision --autogenerate``)."""
 from __future__ import annotations
 
 from alembic import context
-from sqlalchemy import create_engine
+from sqlalchemy import Connection, create_engine
 
 from prreach_gcs.store.models import Base
 
@@ -13,7 +13,7 @@ config = context.config
 connection = config.attributes.get("connection")
 
 
-def run(bound) -> None:
+def run(bound: Connection) -> None:
     context.configure(
         connection=bound,
         target_metadata=Base.metadata,

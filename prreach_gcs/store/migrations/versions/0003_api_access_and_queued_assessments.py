@@ -11,6 +11,8 @@ Create Date: 2026-12-16
 
 from __future__ import annotations
 
+from typing import Any
+
 import sqlalchemy as sa
 from alembic import op
 from sqlalchemy.dialects import postgresql
@@ -25,7 +27,7 @@ JSON = sa.JSON().with_variant(postgresql.JSONB(), "postgresql")
 ASSESSMENT_STATUS = sa.Enum(
     "queued", "running", "done", "failed", name="assessmentstatus", native_enum=False, length=32
 )
-NOW_NULLABLE = {
+NOW_NULLABLE: dict[str, Any] = {
     "risk": sa.Float(),
     "success_probability": sa.Float(),
     "verdict": sa.String(32),

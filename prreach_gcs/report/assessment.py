@@ -10,8 +10,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
 from prreach_gcs.engine.hazard import Bounds, HazardMap
-from prreach_gcs.maps.plot import draw_map, to_plot_xy
 from prreach_gcs.maps.registry import NamedMap
+from prreach_gcs.report.maps import draw_map, to_plot_xy
 from prreach_gcs.service.assessment import MissionAssessment
 
 __all__ = ["assessment_png", "plot_assessment"]
