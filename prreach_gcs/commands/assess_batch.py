@@ -22,15 +22,11 @@ from prreach_gcs.store import DEFAULT_URL, create_store
 EXIT_DONE, EXIT_SOME_FAILED, EXIT_ERROR = 0, 1, 2
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "assess-batch",
-        help="assess many missions as Dask tasks (summary.json and the database)",
-        description=(
-            "Assess every mission file given, one Dask task each, exactly as 'prreach-gcs "
-            "assess' would; write DIR/summary.json and store the results. Exit code 0 when "
-            "every mission was assessed, 1 when some failed, 2 when the batch could not run."
-        ),
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Assess every mission file given, one Dask task each, exactly as 'prreach-gcs "
+        "assess' would; write DIR/summary.json and store the results. Exit code 0 when "
+        "every mission was assessed, 1 when some failed, 2 when the batch could not run."
     )
     parser.add_argument("paths", nargs="+", metavar="PATH", help="mission files")
     parser.add_argument("--out", required=True, metavar="DIR", help="where summary.json goes")

@@ -15,12 +15,8 @@ from prreach_gcs.store import DEFAULT_URL, make_engine
 from prreach_gcs.store.migrate import upgrade
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "db",
-        help="database maintenance (migrations)",
-        description="Database maintenance: 'upgrade' migrates to the newest schema.",
-    )
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.description = "Database maintenance: 'upgrade' migrates to the newest schema."
     actions = parser.add_subparsers(dest="action", required=True, metavar="ACTION")
     upgrade_parser = actions.add_parser(
         "upgrade",
