@@ -97,7 +97,7 @@ def test_a_killed_leaseholder_is_replaced_and_the_next_hazard_answered(sims, pos
         takeover_s = time.monotonic() - killed_s
         print(f"lease taken over {takeover_s:.2f} s after SIGKILL")
         assert takeover_s < 8.0
-        assert events(store, b_id, EventKind.LEASE_TAKEN)
+        wait_until(lambda: events(store, b_id, EventKind.LEASE_TAKEN), 5, "B's lease event", store)
         assert store.flight(flight.id).ended_at is None  # still flying
 
         # A motor failure after the failover, injected over A's old link, is answered by B.
