@@ -41,11 +41,22 @@ from prreach_gcs.engine.dynamics import (
     lqr_gain,
 )
 from prreach_gcs.engine.errors import EngineError
-from prreach_gcs.engine.hazard import Bounds, HazardMap
-from prreach_gcs.engine.optimize import GainSolution, nominal_thresholds, solve_prr
-from prreach_gcs.engine.reach import Footprints, ReachOperators, footprints, reach_operators
-from prreach_gcs.engine.risk import polygon_batch, step_risk, total_risk
-from prreach_gcs.engine.surrogate import fit_surrogate
+from prreach_gcs.engine.evaluation import Claim
+from prreach_gcs.engine.hazard import HazardMap
+from prreach_gcs.engine.pipeline import FitSettings, PrrCase, PrrResult
+from prreach_gcs.engine.reach import (
+    Conops,
+    Footprints,
+    ReachOperators,
+    footprint_centers,
+    footprints,
+    reach_operators,
+)
+from prreach_gcs.engine.risk import (
+    polygon_batch,
+    shifted_step_risk,
+    total_risk,
+)
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.mission import Mission, mission_legs
 from prreach_gcs.mission.legs import Leg
@@ -61,13 +72,10 @@ __all__ = [
     "MissionAssessment",
     "OfflineGainSet",
     "assess_mission",
-    "fit_domain",
 ]
 
-# Fit domain margin around a window's footprints (fraction of their extent), so the optimiser
-# can move them without leaving the surrogate's domain.
-FIT_MARGIN = 0.25
-FIT_RESOLUTION = 120
+FIT_RESOLUTION = 120  # samples per side of a window's surrogate fit
+EXPOSURE_CACHE = 16  # gain sets whose exposure a CauseCase keeps
 
 
 @dataclass(frozen=True)
@@ -120,7 +128,7 @@ class OfflineGainSet:
     cause: Cause
     outcome: str
     K: np.ndarray
-    verified: bool
+    claim: Claim  # on the exact map, over the window solved (engine.evaluation.Claim)
     window: int
     solve_time_s: float
     message: str
@@ -128,12 +136,18 @@ class OfflineGainSet:
     risk: float  # ... with K (exact integration, re-checked on every window)
     windows_within_nominal: float  # fraction of windows no riskier than a hazard-free flight
 
+    @property
+    def verified(self) -> bool:
+        """Every exact step risk of the window solved meets its threshold, stable."""
+        return self.claim is Claim.MEETS_THRESHOLDS
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "cause": self.cause.value,
             "outcome": self.outcome,
             "K": self.K.tolist(),
             "verified": self.verified,
+            "claim": self.claim.value,
             "window": self.window,
             "solve_time_s": self.solve_time_s,
             "message": self.message,
@@ -338,17 +352,51 @@ class CauseCase:
         )
         self.n_legs = len(legs)
         self._operators: dict[tuple[bytes, int], ReachOperators] = {}
+        self._exposure: dict[tuple[bytes, int], list[np.ndarray]] = {}
+        self._by_horizon: dict[int, list[int]] = {}
+        for index, window in enumerate(self.windows):
+            self._by_horizon.setdefault(window.conops.horizon, []).append(index)
+
+    def window_case(self, window: Window, calm: CauseCase, K_nom: np.ndarray) -> PrrCase:
+        """The engine's pipeline on one window: this cause, thresholds from ``calm``'s model
+        flying ``K_nom``."""
+        return PrrCase(self.cause, self.model, calm.model, window.conops, self.K_lqr, K_nom)
 
     def footprints(self, K: np.ndarray, window: Window) -> Footprints:
-        key = (K.tobytes(), window.conops.horizon)
+        return footprints(self._operators_for(K, window.conops), window.conops)
+
+    def _operators_for(self, K: np.ndarray, conops: Conops) -> ReachOperators:
+        key = (K.tobytes(), conops.horizon)
         if key not in self._operators:
             D = self.model.A - self.model.B @ K
-            self._operators[key] = reach_operators(D, self.model.Bw, window.conops)
-        return footprints(self._operators[key], window.conops)
+            self._operators[key] = reach_operators(D, self.model.Bw, conops)
+        return self._operators[key]
 
     def exposure(self, K: np.ndarray, hazard_map: HazardMap) -> list[np.ndarray]:
-        """Exact ``p_theta(Z(k))`` per window (one array of step values each)."""
-        return [step_risk(self.footprints(K, w), hazard_map) for w in self.windows]
+        """Exact ``p_theta(Z(k))`` per window (one array of step values each).
+
+        Windows of one horizon differ only by their reference, so each horizon's windows are
+        integrated as one batch (cost linear in the mission's length); cached per gains and
+        map, since an assessment scores the same gains more than once.
+        """
+        key = (K.tobytes(), id(hazard_map))
+        if key not in self._exposure:
+            if len(self._exposure) >= EXPOSURE_CACHE:  # a flight scores many online sets
+                self._exposure.pop(next(iter(self._exposure)))
+            self._exposure[key] = self._integrate(K, hazard_map)
+        return self._exposure[key]
+
+    def _integrate(self, K: np.ndarray, hazard_map: HazardMap) -> list[np.ndarray]:
+        out: list[np.ndarray] = [np.empty(0)] * len(self.windows)
+        for indices in self._by_horizon.values():
+            first = self.windows[indices[0]]
+            ops = self._operators_for(K, first.conops)
+            references = np.stack([self.windows[i].conops.reference_xy for i in indices])
+            centers = footprint_centers(ops, first.conops, references)
+            risks = shifted_step_risk(footprints(ops, first.conops), centers, hazard_map)
+            for i, row in zip(indices, risks, strict=True):
+                out[i] = row
+        return out
 
     def polygons(self, K: np.ndarray) -> list[np.ndarray]:
         """Footprint vertices halfway through and at the end of every window."""
@@ -362,10 +410,13 @@ class CauseCase:
     def risk_to_go(self, K: np.ndarray, hazard_map: HazardMap, time_s: float) -> float:
         """``1 - prod (1 - q p_k)`` with gains ``K`` over the windows not yet finished at
         ``time_s`` (the current window whole: at most one window more than the rest)."""
-        ahead = [w for w in self.windows if w.start_time_s + w.duration_s > time_s + 1e-6]
+        ahead = [
+            i for i, w in enumerate(self.windows) if w.start_time_s + w.duration_s > time_s + 1e-6
+        ]
         if not ahead:  # a window ending now is done
             return 0.0
-        steps = np.concatenate([step_risk(self.footprints(K, w), hazard_map) for w in ahead])
+        exposure = self.exposure(K, hazard_map)
+        steps = np.concatenate([exposure[i] for i in ahead])
         return total_risk(self.config.step_crash_probability * steps)
 
     def leg_risks(self, exposure: Sequence[np.ndarray]) -> np.ndarray:
@@ -397,7 +448,7 @@ def _offline_gains(
             solution = _solve_window(case, calm, K_nom, hazard_map, window, config)
     except EngineError as error:
         return OfflineGainSet(
-            case.cause, outcome, case.K_lqr, False, worst, 0.0, f"solve failed: {error}",
+            case.cause, outcome, case.K_lqr, Claim.NONE, worst, 0.0, f"solve failed: {error}",
             risk_nominal, risk_nominal, 0.0,
         )  # fmt: skip
     flown = case.exposure(solution.K, hazard_map)
@@ -407,7 +458,7 @@ def _offline_gains(
         cause=case.cause,
         outcome=outcome,
         K=solution.K,
-        verified=solution.verified,
+        claim=solution.claim,
         window=worst,
         solve_time_s=solution.solve_time_s,
         message=solution.explain(),
@@ -424,23 +475,10 @@ def _solve_window(
     hazard_map: HazardMap,
     window: Window,
     config: AssessmentConfig,
-) -> GainSolution:
-    domain = fit_domain(
-        [case.footprints(case.K_lqr, window), case.footprints(K_nom, window)], FIT_MARGIN
-    )
-    surrogate, _ = fit_surrogate(hazard_map, config.surrogate_degree, domain, FIT_RESOLUTION)
-    thresholds = nominal_thresholds(calm.model, window.conops, K_nom, surrogate)
-    return solve_prr(case.model, window.conops, surrogate, thresholds, case.K_lqr)
-
-
-def fit_domain(prints: Sequence[Footprints], margin: float) -> Bounds:
-    """Bounding box of the footprints' vertices, grown by ``margin`` of its larger side."""
-    points = np.vstack(
-        [polygon_batch(fp.centers, fp.generators).vertices.reshape(-1, 2) for fp in prints]
-    )
-    low, high = points.min(axis=0), points.max(axis=0)
-    pad = margin * float((high - low).max())
-    return (low[0] - pad, high[0] + pad, low[1] - pad, high[1] + pad)
+) -> PrrResult:
+    """The pipeline on the window; the gains flying meanwhile are the nominal ones."""
+    fit = FitSettings(degree=config.surrogate_degree, resolution=FIT_RESOLUTION)
+    return case.window_case(window, calm, K_nom).solve(hazard_map, fit=fit, K_current=K_nom)
 
 
 def _prr_leg_risks(
