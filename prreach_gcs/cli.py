@@ -24,10 +24,15 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "prreach_gcs.commands.assess",
         "pre-flight risk assessment of a mission (.plan or QGC WPL 110)",
     ),
+    "assess-batch": (
+        "prreach_gcs.commands.assess_batch",
+        "assess many missions as Dask tasks (summary.json and the database)",
+    ),
     "serve": (
         "prreach_gcs.commands.serve",
         "run the ground risk service (assessment, arm gate, hazard response)",
     ),
+    "db": ("prreach_gcs.commands.db", "database maintenance (migrations)"),
     "token": ("prreach_gcs.commands.token", "create, list and revoke REST API tokens"),
     "demo": (
         "prreach_gcs.commands.demo",

@@ -197,26 +197,34 @@ StoreFactory = Callable[[], Store]
 
 
 @contextmanager
+def database(kind: str, tmp_path: Path) -> Iterator[tuple[str, str | None]]:
+    """An empty database: ``(url, schema)``, the PostgreSQL schema dropped afterwards."""
+    if kind == "sqlite":
+        yield f"sqlite:///{tmp_path / 'prreach.db'}", None
+        return
+    schema = f"prreach_test_{uuid.uuid4().hex[:12]}"
+    try:
+        yield POSTGRES_URL, schema
+    finally:
+        drop_schema(schema)
+
+
+@contextmanager
 def opener(kind: str, tmp_path: Path) -> Iterator[StoreFactory]:
     """A function that opens (or reopens) one database; every store is disposed after."""
     opened: list[Store] = []
-    if kind == "sqlite":
-        url, schema = f"sqlite:///{tmp_path / 'prreach.db'}", None
-    else:
-        url, schema = POSTGRES_URL, f"prreach_test_{uuid.uuid4().hex[:12]}"
+    with database(kind, tmp_path) as (url, schema):
 
-    def factory() -> Store:
-        store = create_store(url, schema=schema)
-        opened.append(store)
-        return store
+        def factory() -> Store:
+            store = create_store(url, schema=schema)
+            opened.append(store)
+            return store
 
-    try:
-        yield factory
-    finally:
-        for store in opened:
-            store.dispose()
-        if schema is not None:
-            drop_schema(schema)
+        try:
+            yield factory
+        finally:
+            for store in opened:
+                store.dispose()
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
@@ -251,3 +259,26 @@ def postgres_store(tmp_path) -> Iterator[Store]:
 def db_opener() -> Callable[[str, Path], contextlib.AbstractContextManager[StoreFactory]]:
     """:func:`opener` itself, for fixtures of a wider scope than ``open_store``."""
     return opener
+
+
+@pytest.fixture(params=["sqlite", pytest.param("postgresql", marks=pytest.mark.postgres)])
+def empty_database(request, tmp_path) -> Iterator[tuple[str, str | None]]:
+    """``(url, schema)`` of an empty database, SQLite and PostgreSQL."""
+    with database(request.param, tmp_path) as url_schema:
+        yield url_schema
+
+
+@pytest.fixture
+def postgres_database() -> Iterator[str]:
+    """The URL of a new database on the PostgreSQL server, dropped afterwards (for processes
+    that take a URL, where a schema of the shared database will not do)."""
+    name = f"prreach_test_{uuid.uuid4().hex[:10]}"
+    admin = sqlalchemy.create_engine(POSTGRES_URL, isolation_level="AUTOCOMMIT")
+    with admin.connect() as connection:
+        connection.exec_driver_sql(f'CREATE DATABASE "{name}"')
+    try:
+        yield sqlalchemy.engine.make_url(POSTGRES_URL).set(database=name).render_as_string(False)
+    finally:
+        with admin.connect() as connection:
+            connection.exec_driver_sql(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+        admin.dispose()

@@ -4,8 +4,11 @@ from prreach_gcs.store.access import ApiToken, AuditEntry, Role
 from prreach_gcs.store.database import DEFAULT_URL, make_engine
 from prreach_gcs.store.models import (
     Assessment,
+    AssessmentBatch,
     AssessmentRisk,
     AssessmentStatus,
+    BatchItem,
+    BatchStatus,
     Event,
     EventKind,
     Flight,
@@ -14,6 +17,7 @@ from prreach_gcs.store.models import (
     GainStatus,
     MissionRecord,
     Vehicle,
+    VehicleLease,
     Verdict,
 )
 from prreach_gcs.store.store import NotFoundError, RiskRow, Store, create_store
@@ -24,9 +28,12 @@ __all__ = [
     "ApiToken",
     "Assessment",
     "AssessmentArtifacts",
+    "AssessmentBatch",
     "AssessmentRisk",
     "AssessmentStatus",
     "AuditEntry",
+    "BatchItem",
+    "BatchStatus",
     "Event",
     "EventKind",
     "Flight",
@@ -39,6 +46,7 @@ __all__ = [
     "Role",
     "Store",
     "Vehicle",
+    "VehicleLease",
     "Verdict",
     "create_store",
     "make_engine",

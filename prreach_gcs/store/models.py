@@ -31,9 +31,12 @@ from prreach_gcs.domain import GainStatus, Verdict
 
 __all__ = [
     "Assessment",
+    "AssessmentBatch",
     "AssessmentRisk",
     "AssessmentStatus",
     "Base",
+    "BatchItem",
+    "BatchStatus",
     "Event",
     "EventKind",
     "Flight",
@@ -42,6 +45,7 @@ __all__ = [
     "GainStatus",
     "MissionRecord",
     "Vehicle",
+    "VehicleLease",
     "Verdict",
     "utc_now",
 ]
@@ -88,6 +92,8 @@ class EventKind(StrEnum):
     VERIFIED = "verified"
     REFUSED = "refused"
     RISK_TO_GO = "risk_to_go"  # the rest of the flight's risk with the old and the new gains
+    LEASE_TAKEN = "lease_taken"  # this replica now commands the vehicle
+    LEASE_LOST = "lease_lost"  # ... no longer (another replica may)
     FAILED = "failed"
 
 
@@ -102,6 +108,12 @@ class GainOrigin(StrEnum):
     BASELINE = "baseline"  # the nominal LQR
     OFFLINE = "offline"  # PRR-offline, before flight
     ONLINE = "online"  # PRR-online, after a hazard appeared
+
+
+class BatchStatus(StrEnum):
+    RUNNING = "running"
+    DONE = "done"  # every mission assessed or failed
+    FAILED = "failed"  # the batch itself stopped (e.g. the scheduler went away)
 
 
 def enum_column(kind: type[StrEnum]) -> Enum:
@@ -244,3 +256,55 @@ class Event(Base):
     monotonic_s: Mapped[float] = mapped_column(Float)
     wall_time: Mapped[datetime] = mapped_column(UTCDateTime, default=utc_now)
     details: Mapped[dict[str, Any]] = mapped_column(JSONType, default=dict)
+
+
+class VehicleLease(Base):
+    """Which service replica commands a vehicle, until when (seconds on the database's clock).
+
+    Replicas renew their leases well before ``expires_s``; a replica that dies stops renewing
+    and another takes the vehicle once the lease has expired.  ``term`` counts hand-overs.
+    """
+
+    __tablename__ = "vehicle_leases"
+
+    vehicle: Mapped[str] = mapped_column(String(200), primary_key=True)
+    holder: Mapped[str] = mapped_column(String(200))
+    term: Mapped[int] = mapped_column(Integer)
+    acquired_s: Mapped[float] = mapped_column(Float)
+    renewed_s: Mapped[float] = mapped_column(Float)
+    expires_s: Mapped[float] = mapped_column(Float)
+
+
+class AssessmentBatch(Base):
+    """A batch of missions assessed together (``prreach-gcs assess-batch``)."""
+
+    __tablename__ = "assessment_batches"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    status: Mapped[BatchStatus] = mapped_column(
+        enum_column(BatchStatus), default=BatchStatus.RUNNING
+    )
+    operator: Mapped[str | None] = mapped_column(String(200), index=True)  # who submitted it
+    total: Mapped[int] = mapped_column(Integer)
+    config: Mapped[dict[str, Any]] = mapped_column(JSONType, default=dict)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utc_now)
+    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    items: Mapped[list[BatchItem]] = relationship(
+        back_populates="batch", lazy="selectin", order_by="BatchItem.id"
+    )
+
+
+class BatchItem(Base):
+    """One mission of a batch: its assessment, or the one-line error that stopped it."""
+
+    __tablename__ = "batch_items"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    batch_id: Mapped[int] = mapped_column(ForeignKey("assessment_batches.id"), index=True)
+    file: Mapped[str] = mapped_column(String(1000))
+    sha256: Mapped[str | None] = mapped_column(String(64))
+    verdict: Mapped[Verdict | None] = mapped_column(enum_column(Verdict))
+    risk: Mapped[float | None] = mapped_column(Float)
+    error: Mapped[str | None] = mapped_column(Text)
+    assessment_id: Mapped[int | None] = mapped_column(ForeignKey("assessments.id"))
+    batch: Mapped[AssessmentBatch] = relationship(back_populates="items")
