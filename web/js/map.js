@@ -1,0 +1,158 @@
+// The vehicle and assessment map: Leaflet vector layers in WGS84 on a plain background (no
+// tiles), over the hazard map the service renders (one image per outcome, with a legend).
+
+import { authHeaders, get } from "./api.js";
+import { h } from "./dom.js";
+
+// Okabe-Ito colours (colour-blind safe), distinct from the hazard palette (cividis).
+export const CAUSE_COLOURS = { rotor: "#0072b2", sensor: "#009e73", wind: "#d55e00" };
+const MISSION_COLOUR = "#000000";
+const TRACK_COLOUR = "#cc79a7";
+const TRACK_POINTS = 5000;
+
+export class MissionMap {
+  constructor(element) {
+    this.element = element;
+    this.map = L.map(element, { attributionControl: false, zoomSnap: 0.25 });
+    this.map.setView([39.9469, -75.1524], 15);
+    this.hazardLayers = {};
+    this.mission = L.featureGroup().addTo(this.map);
+    this.footprints = L.featureGroup().addTo(this.map);
+    this.track = L.polyline([], { color: TRACK_COLOUR, weight: 3 }).addTo(this.map);
+    this.vehicle = null;
+    this.fitted = false;
+    this.element.dataset.footprints = "0";
+    this.element.dataset.mission = "0";
+  }
+
+  // The hazard map `name`: one overlay per outcome behind a person / building toggle.
+  async showHazard(name) {
+    const meta = await get(`maps/${encodeURIComponent(name)}`);
+    const bounds = L.latLngBounds(meta.bounds);
+    const overlays = {};
+    for (const [outcome, layer] of Object.entries(meta.layers)) {
+      const blob = await (await fetchImage(layer.image)).blob();
+      overlays[outcome] = L.imageOverlay(URL.createObjectURL(blob), bounds, {
+        opacity: 0.75, className: "hazard-image", alt: `${outcome} hazard map`,
+      });
+    }
+    this.hazardLayers = overlays;
+    const first = meta.layers.person ? "person" : Object.keys(overlays)[0];
+    overlays[first]?.addTo(this.map);
+    L.control.layers(overlays, {}, { collapsed: false, position: "topright" }).addTo(this.map);
+    const legend = L.control({ position: "bottomright" });
+    legend.onAdd = () => legendElement(meta, () => this.shownOutcome());
+    legend.addTo(this.map);
+    this.map.on("baselayerchange", () => this.element.querySelector(".legend")?.replaceWith(
+      legendElement(meta, () => this.shownOutcome())));
+    if (!this.fitted) this.map.fitBounds(bounds);
+    this.element.dataset.hazard = name;
+  }
+
+  shownOutcome() {
+    return Object.keys(this.hazardLayers).find((o) => this.map.hasLayer(this.hazardLayers[o]));
+  }
+
+  // The mission (line and waypoints) and its reach-set footprints from an assessment's
+  // GeoJSON; `window` limits the footprints to one window (null: all of them).
+  showGeometry(geometry, window = null) {
+    this.geometry = geometry;
+    this.mission.clearLayers();
+    L.geoJSON(geometry, {
+      filter: (feature) => feature.properties.kind !== "footprint",
+      style: { color: MISSION_COLOUR, weight: 2, dashArray: "6 4" },
+      pointToLayer: (feature, latlng) => L.circleMarker(latlng, {
+        radius: 4, color: MISSION_COLOUR, weight: 1.5, fillColor: "#ffffff", fillOpacity: 1,
+      }).bindTooltip(`item ${feature.properties.item ?? ""}`),
+    }).addTo(this.mission);
+    this.element.dataset.mission = String(this.mission.getLayers().length ? 1 : 0);
+    this.showWindow(window);
+    if (!this.fitted && this.mission.getLayers().length) {
+      this.map.fitBounds(this.mission.getBounds().pad(0.3));
+      this.fitted = true;
+    }
+  }
+
+  showWindow(window) {
+    if (!this.geometry || window === this.window) return;
+    this.window = window;
+    this.footprints.clearLayers();
+    L.geoJSON(this.geometry, {
+      filter: (f) => f.properties.kind === "footprint"
+        && (window === null || f.properties.window === window),
+      style: (f) => ({
+        color: CAUSE_COLOURS[f.properties.cause] || "#555555", weight: 1.5,
+        fillOpacity: window === null ? 0.05 : 0.2, opacity: 0.9,
+      }),
+      onEachFeature: (f, layer) => layer.bindTooltip(
+        `${f.properties.cause} footprint, window ${f.properties.window}`),
+    }).addTo(this.footprints);
+    this.element.dataset.footprints = String(this.footprints.getLayers()[0]?.getLayers().length || 0);
+  }
+
+  // The window whose footprints lie nearest the vehicle (the one it is flying in).
+  nearestWindow(latlng) {
+    let best = null;
+    let bestDistance = Infinity;
+    for (const feature of this.geometry?.features || []) {
+      if (feature.properties.kind !== "footprint") continue;
+      const centre = L.geoJSON(feature).getBounds().getCenter();
+      const distance = this.map.distance(latlng, centre);
+      if (distance < bestDistance) {
+        bestDistance = distance;
+        best = feature.properties.window;
+      }
+    }
+    return best;
+  }
+
+  showVehicle(position) {
+    if (!position) return;
+    const latlng = L.latLng(position.latitude_deg, position.longitude_deg);
+    const points = this.track.getLatLngs();
+    if (!points.length || !points[points.length - 1].equals(latlng)) {
+      this.track.addLatLng(latlng);
+      if (points.length > TRACK_POINTS) this.track.setLatLngs(points.slice(-TRACK_POINTS));
+    }
+    if (!this.vehicle) {
+      this.vehicle = L.circleMarker(latlng, {
+        radius: 7, color: "#000000", weight: 2, fillColor: "#f0e442", fillOpacity: 1,
+      }).addTo(this.map);
+    }
+    this.vehicle.setLatLng(latlng).bindTooltip(`${position.altitude_m.toFixed(0)} m`);
+    if (this.geometry) this.showWindow(this.nearestWindow(latlng));
+    this.element.dataset.vehicle = "1";
+  }
+
+  invalidate() {
+    this.map.invalidateSize();
+  }
+
+  remove() {
+    for (const layer of Object.values(this.hazardLayers)) URL.revokeObjectURL(layer._url);
+    this.map.remove();
+  }
+}
+
+// The hazard images need the bearer token, which an <img> cannot send: fetch them instead.
+async function fetchImage(path) {
+  const response = await fetch(path, { headers: authHeaders({ Accept: "image/png" }) });
+  if (!response.ok) throw new Error(`${path}: HTTP ${response.status}`);
+  return response;
+}
+
+function legendElement(meta, shownOutcome) {
+  const outcome = shownOutcome() || Object.keys(meta.layers)[0];
+  const layer = meta.layers[outcome];
+  const gradient = `linear-gradient(to right, ${meta.palette.join(", ")})`;
+  return h("div", { class: "legend", "data-testid": "map-legend" },
+    h("div", { class: "legend-title" }, layer.title),
+    h("div", { class: "legend-bar", style: `background: ${gradient}` }),
+    h("div", { class: "legend-scale" },
+      h("span", {}, layer.min.toPrecision(2)), h("span", {}, layer.max.toPrecision(2))),
+    h("div", { class: "legend-units" }, layer.units),
+    h("div", { class: "legend-causes" },
+      Object.entries(CAUSE_COLOURS).map(([cause, colour]) =>
+        h("span", {}, h("i", { style: `border-color: ${colour}` }), cause))),
+  );
+}
