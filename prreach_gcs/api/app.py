@@ -21,6 +21,7 @@ from prreach_gcs.api.problems import PROBLEM_JSON, install_problem_handlers
 from prreach_gcs.api.routes import api_router, health
 from prreach_gcs.api.schemas import API_PREFIX, ProblemDetails
 from prreach_gcs.api.settings import ApiSettings
+from prreach_gcs.api.web import mount_dashboard
 from prreach_gcs.service.fleet import Fleet
 from prreach_gcs.store import Store
 
@@ -63,8 +64,7 @@ def create_app(
     app.add_middleware(AuditLog, store=store, prefix=API_PREFIX)
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     if settings.web_dir is not None:
-        # The dashboard (top-level web/), last so that every API route matches first.
-        app.mount("/", StaticFiles(directory=settings.web_dir, html=True), name="web")
+        mount_dashboard(app, settings.web_dir)
     return app
 
 

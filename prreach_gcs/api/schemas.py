@@ -19,11 +19,14 @@ __all__ = [
     "AssessmentDetail",
     "AssessmentSummary",
     "AuditEntryPublic",
+    "CallerPublic",
     "EventPublic",
     "FlightPublic",
     "GainSetDetail",
     "GainSetSummary",
+    "HazardMapPublic",
     "Health",
+    "MapLayer",
     "Page",
     "Position",
     "ProblemDetails",
@@ -211,3 +214,32 @@ class AuditEntryPublic(Schema):
     action: str = Field(description='method and path, e.g. "POST /api/v1/assessments"')
     status_code: int
     details: dict[str, Any]
+
+
+# -- the caller, hazard maps (the dashboard's) --------------------------------------------------
+class CallerPublic(Schema):
+    """Who the bearer token belongs to (never the token itself)."""
+
+    name: str
+    role: Literal["operator", "regulator", "admin"]
+    operator: str | None = Field(description="an operator token's organisation")
+    expires_at: datetime | None
+
+
+class MapLayer(Schema):
+    title: str
+    units: str
+    min: float
+    max: float
+    image: str = Field(description="the layer's PNG (north up, transparent where 0)")
+
+
+class HazardMapPublic(Schema):
+    """A hazard map as a web-map overlay: one image per outcome over WGS84 bounds."""
+
+    name: str
+    description: str
+    sources: str | None
+    bounds: list[list[float]] = Field(description="[[south, west], [north, east]] in degrees")
+    palette: list[str] = Field(description="colour stops from min to max (cividis)")
+    layers: dict[str, MapLayer]

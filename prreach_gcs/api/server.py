@@ -11,6 +11,7 @@ from fastapi import FastAPI
 
 from prreach_gcs.api.app import create_app
 from prreach_gcs.api.settings import ApiSettings
+from prreach_gcs.api.web import WEB_DIR
 from prreach_gcs.service.fleet import GroundFleet
 from prreach_gcs.service.server import GroundService
 from prreach_gcs.store import Store
@@ -85,7 +86,7 @@ def service_api(
 ) -> ApiServer:
     """The API of ``serve``: over ``store``, with ``service``'s vehicles live when it runs."""
     host, port = parse_address(address)
-    settings = ApiSettings(default_map=map_name)
+    settings = ApiSettings(default_map=map_name, web_dir=WEB_DIR)
     fleet = None if service is None else GroundFleet(service)
     app = create_app(settings, store=store, fleet=fleet)
     return ApiServer(app, host, port)

@@ -2,10 +2,19 @@
 
 from fastapi import APIRouter
 
-from prreach_gcs.api.routes import assessments, audit, events, flights, gain_sets, vehicles
+from prreach_gcs.api.routes import (
+    assessments,
+    audit,
+    events,
+    flights,
+    gain_sets,
+    maps,
+    me,
+    vehicles,
+)
 
 __all__ = ["api_router"]
 
 api_router = APIRouter()
-for module in (assessments, vehicles, events, flights, gain_sets, audit):
+for module in (assessments, vehicles, events, flights, gain_sets, audit, me, maps):
     api_router.include_router(module.router)
