@@ -1,16 +1,19 @@
 """An assessment as GeoJSON (RFC 7946, WGS84 longitude/latitude): the mission's route and
-every window's reach-set footprints per hazard cause."""
+every window's reach-set footprints per hazard cause; with its plot, the assessment's artifacts."""
 
 from __future__ import annotations
 
+import io
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
+from prreach_gcs.engine.hazard import HazardMap
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.service.assessment import MissionAssessment
 
-__all__ = ["assessment_geojson"]
+__all__ = ["assessment_artifacts", "assessment_geojson"]
 
 DECIMALS = 7  # ~1 cm
 
@@ -48,6 +51,18 @@ def assessment_geojson(assessment: MissionAssessment, frame: LocalFrame) -> dict
                 }
             )
     return {"type": "FeatureCollection", "features": features}
+
+
+def assessment_artifacts(
+    assessment: MissionAssessment, maps: Mapping[str, HazardMap], frame: LocalFrame
+) -> tuple[dict[str, Any], bytes]:
+    """The GeoJSON and the PNG plot (over the primary outcome's map) kept with an assessment."""
+    from prreach_gcs.service.plot import plot_assessment  # matplotlib only where plots are made
+
+    outcome = assessment.config.primary_outcome
+    png = io.BytesIO()
+    plot_assessment(assessment, maps[outcome], png, outcome=outcome)
+    return assessment_geojson(assessment, frame), png.getvalue()
 
 
 def _lon_lat(frame: LocalFrame, points_ned_m: np.ndarray) -> list[list[float]]:

@@ -10,7 +10,6 @@ the result (figures, gain sets, GeoJSON and plot) or the error.
 from __future__ import annotations
 
 import functools
-import io
 import logging
 import multiprocessing
 import threading
@@ -28,7 +27,7 @@ from prreach_gcs.mission import (
     parse_wpl,
 )
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
-from prreach_gcs.service.geometry import assessment_geojson
+from prreach_gcs.service.geometry import assessment_artifacts
 from prreach_gcs.service.records import complete_submission
 from prreach_gcs.store import Assessment, AssessmentStatus, Store
 from prreach_gcs.store.submissions import queue_assessment, set_assessment_status
@@ -136,8 +135,6 @@ def _map(name: str) -> NamedMap:
 def run_assessment(request: AssessmentRequest) -> JobResult:
     """The whole assessment of ``request`` (what ``prreach-gcs assess`` computes), with its
     GeoJSON and plot; runs in a worker process."""
-    from prreach_gcs.service.plot import plot_assessment  # matplotlib in workers only
-
     named = _map(request.map_name)
     if named.frame is None:
         raise SubmissionError(f"map {request.map_name!r} has no geographic frame")
@@ -145,10 +142,7 @@ def run_assessment(request: AssessmentRequest) -> JobResult:
     assessment = assess_mission(
         mission, named.maps, named.frame, config=request.config, map_name=named.name
     )
-    outcome = request.config.primary_outcome
-    png = io.BytesIO()
-    plot_assessment(assessment, named.maps[outcome], png, outcome=outcome)
-    return JobResult(assessment, assessment_geojson(assessment, named.frame), png.getvalue())
+    return JobResult(assessment, *assessment_artifacts(assessment, named.maps, named.frame))
 
 
 class AssessmentQueue:

@@ -7,7 +7,7 @@ from typing import Any
 
 from prreach_gcs.service.assessment import MissionAssessment
 from prreach_gcs.store import Assessment, GainOrigin, GainSet, MissionRecord, Store
-from prreach_gcs.store.submissions import complete_assessment
+from prreach_gcs.store.submissions import add_artifacts, complete_assessment
 
 __all__ = ["StoredAssessment", "complete_submission", "save_assessment"]
 
@@ -27,8 +27,10 @@ def save_assessment(
     file_format: str = "plan",
     name: str | None = None,
     vehicle_id: int | None = None,
+    artifacts: tuple[dict[str, Any], bytes] | None = None,
 ) -> StoredAssessment:
-    """Store ``assessment`` of the mission whose file text is ``mission_content``."""
+    """Store ``assessment`` of the mission whose file text is ``mission_content``, with its
+    GeoJSON and plot when given."""
     mission = store.add_mission(mission_content, file_format=file_format, name=name)
     record = store.add_assessment(
         mission.id,
@@ -36,6 +38,9 @@ def save_assessment(
         threshold=assessment.config.threshold,
         **_figures(assessment),
     )
+    if artifacts is not None:
+        geometry, plot_png = artifacts
+        add_artifacts(store, record.id, geometry=geometry, plot_png=plot_png)
     return StoredAssessment(mission, record, _save_gain_sets(store, assessment, record))
 
 

@@ -40,6 +40,7 @@ from prreach_gcs.mission import Home, Mission, MissionError, format_plan
 from prreach_gcs.service.arm import arm_decision
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
 from prreach_gcs.service.convert import mission_from_link_items
+from prreach_gcs.service.geometry import assessment_artifacts
 from prreach_gcs.service.hazards import HazardChange, HazardConfig, HazardDetector
 from prreach_gcs.service.online import OnlinePlanner
 from prreach_gcs.service.records import save_assessment
@@ -338,6 +339,7 @@ class VehicleSession:
             content,
             name=f"vehicle {self.sysid}",
             vehicle_id=self.vehicle_id,
+            artifacts=assessment_artifacts(assessment, self.map.maps, self.frame),
         )
         verified = {
             g.cause: g.K

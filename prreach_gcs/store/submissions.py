@@ -25,6 +25,7 @@ from prreach_gcs.store.store import NotFoundError, RiskRow, Store
 
 __all__ = [
     "AssessmentArtifacts",
+    "add_artifacts",
     "artifacts",
     "complete_assessment",
     "queue_assessment",
@@ -97,6 +98,16 @@ def complete_assessment(
         )
         session.flush()
         return record
+
+
+def add_artifacts(
+    store: Store, assessment_id: int, *, geometry: dict[str, Any], plot_png: bytes
+) -> None:
+    """Keep the GeoJSON and plot of an assessment made outside the queue (a vehicle's)."""
+    with store.session() as session:
+        session.add(
+            AssessmentArtifacts(assessment_id=assessment_id, geometry=geometry, plot_png=plot_png)
+        )
 
 
 def artifacts(store: Store, assessment_id: int) -> AssessmentArtifacts | None:
