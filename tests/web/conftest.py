@@ -43,8 +43,8 @@ VIEWPORT = {"width": 1280, "height": 800}
 ORGANISATION = "acme"
 SERVICE_SYSID = 245
 ROOT = Path(__file__).resolve().parents[2]
-MALL = ROOT / "missions" / "independence-mall-hop.waypoints"
-MALL_HOME = "39.9505025,-75.1495915,12"
+MISSION = ROOT / "missions" / "center_city_east_short_hop.plan"  # the demo's
+MISSION_HOME = "39.9526,-75.1652,12"
 
 
 @pytest.fixture(scope="session")
@@ -131,19 +131,19 @@ class Flight:
 
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory) -> Iterator[Flight]:
-    """One simulator and ground service for a module's live tests (the mall hop's home)."""
+    """One simulator and ground service for a module's live tests (at the mission's home)."""
     from prreach_gcs.link import MavlinkEndpoint, wait_for
 
     tmp = tmp_path_factory.mktemp("flight")
     pool = SimPool(tmp)
     store = create_store(f"sqlite:///{tmp / 'service.db'}")
     config = ServiceConfig(
-        assessment=AssessmentConfig(threshold=1e-4, period_steps=20, horizon=10),
+        assessment=AssessmentConfig(threshold=1e-3, period_steps=20, horizon=10),
         hazards=HazardConfig(wind_threshold_m_s=6.0),
         mission_poll_s=2.0,
     )
     try:
-        sim = pool.start(speed=1.0, extra_args=("--home", MALL_HOME))
+        sim = pool.start(speed=1.0, extra_args=("--home", MISSION_HOME))
         service = GroundService(
             [f"udpin:127.0.0.1:{sim.ports['gcs_client']}"], store=store,
             hazard_map=load_map("default"), config=config, sysid=SERVICE_SYSID,
@@ -184,7 +184,7 @@ class Tab:
 
     def screenshot(self, name: str) -> Path:
         path = self.shots / f"{name}.png"
-        self.page.screenshot(path=path)
+        self.page.screenshot(path=path, full_page=True)
         keep = os.environ.get("PRREACH_SCREENSHOTS")
         if keep:
             Path(keep).mkdir(parents=True, exist_ok=True)

@@ -96,7 +96,7 @@ export class RiskChart {
         { label: "mission time (s)" },
         { label: "risk-to-go (per flight)", size: 70, values: (u, ticks) => ticks.map(probability) },
       ],
-      legend: { live: true },
+      legend: { live: false },
     };
     this.plot?.destroy();
     this.plot = new uPlot(options, data, this.plotHolder);

@@ -58,14 +58,18 @@ export class MissionMap {
   showGeometry(geometry, window = null) {
     this.geometry = geometry;
     this.mission.clearLayers();
-    L.geoJSON(geometry, {
-      filter: (feature) => feature.properties.kind !== "footprint",
-      style: { color: MISSION_COLOUR, weight: 2, dashArray: "6 4" },
-      pointToLayer: (feature, latlng) => L.circleMarker(latlng, {
-        radius: 4, color: MISSION_COLOUR, weight: 1.5, fillColor: "#ffffff", fillOpacity: 1,
-      }).bindTooltip(`item ${feature.properties.item ?? ""}`),
+    const route = L.geoJSON(geometry, {
+      filter: (feature) => feature.properties.kind === "mission",
+      style: { color: MISSION_COLOUR, weight: 2, dashArray: "6 4", className: "mission-route" },
     }).addTo(this.mission);
-    this.element.dataset.mission = String(this.mission.getLayers().length ? 1 : 0);
+    for (const line of route.getLayers()) {
+      for (const latlng of line.getLatLngs()) {
+        L.circleMarker(latlng, {
+          radius: 4, color: MISSION_COLOUR, weight: 1.5, fillColor: "#ffffff", fillOpacity: 1,
+        }).addTo(this.mission);
+      }
+    }
+    this.element.dataset.mission = String(route.getLayers().length);
     this.showWindow(window);
     if (!this.fitted && this.mission.getLayers().length) {
       this.map.fitBounds(this.mission.getBounds().pad(0.3));
@@ -82,10 +86,11 @@ export class MissionMap {
         && (window === null || f.properties.window === window),
       style: (f) => ({
         color: CAUSE_COLOURS[f.properties.cause] || "#555555", weight: 1.5,
+        className: `footprint cause-${f.properties.cause}`,
         fillOpacity: window === null ? 0.05 : 0.2, opacity: 0.9,
       }),
       onEachFeature: (f, layer) => layer.bindTooltip(
-        `${f.properties.cause} footprint, window ${f.properties.window}`),
+        `${f.properties.cause} reach-set footprint, window ${f.properties.window} (${f.properties.stage})`),
     }).addTo(this.footprints);
     this.element.dataset.footprints = String(this.footprints.getLayers()[0]?.getLayers().length || 0);
   }

@@ -1,0 +1,88 @@
+"""The dashboard against a ground service on a simulator: the fleet, a wind hazard on the
+vehicle page (timeline, map, chart), the regulator's view, and the live feed's reconnect."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from playwright.sync_api import expect
+
+from prreach_gcs.link import MissionClient, ParamClient
+from prreach_gcs.mission import load_mission
+from prreach_gcs.service.convert import link_items_from_mission
+from prreach_gcs.store import EventKind
+from sim.harness import poll_until
+from tests.web.conftest import MISSION
+
+DASH = "\N{EN DASH}"  # what the dashboard shows for "no value"
+WIND_E_M_S = 9.0  # over the service's 6 m/s threshold in these tests
+
+
+@pytest.fixture(scope="module")
+def assessed(flight):
+    """The mission uploaded to the simulator and assessed by the service (once per module)."""
+    MissionClient(flight.operator, flight.vehicle).upload(
+        link_items_from_mission(load_mission(MISSION))
+    )
+    session = poll_until(lambda: flight.service.session(flight.vehicle), 15.0, "a session")
+    assert session.assessed.wait(120.0), "no assessment"
+    return session
+
+
+def test_fleet_shows_the_live_sim_vehicle(flight, open_tab):
+    session = poll_until(lambda: flight.service.session(flight.vehicle), 15.0, "a session")
+    tab = open_tab(flight.dashboard.url)
+    page = tab.login(flight.dashboard.tokens["operator"])
+    row = page.get_by_test_id(f"vehicle-{session.vehicle_id}")
+    expect(row.locator("[data-col=link]")).to_have_text("connected")
+    expect(row.locator("[data-col=mode]")).not_to_have_text(DASH)
+    expect(row.locator("[data-col=armed]")).to_have_text("disarmed")
+    expect(row.locator("[data-col=last-event]")).not_to_have_text(DASH)
+    # A new event reaches the open page within 1 s of being recorded.
+    recorded = flight.dashboard.store.record_event(
+        EventKind.FAILED, vehicle_id=session.vehicle_id, monotonic_s=time.monotonic(),
+        details={"stage": "dashboard test", "error": "a marker event"},
+    )  # fmt: skip
+    started = time.monotonic()
+    expect(row.locator("[data-col=last-event]")).to_contain_text("a marker event", timeout=5000)
+    shown_s = time.monotonic() - started
+    assert shown_s < 1.0, f"the event took {shown_s:.2f} s to show (id {recorded.id})"
+    tab.screenshot("fleet")
+
+
+def test_a_wind_hazard_shows_on_the_open_vehicle_page(flight, assessed, open_tab):
+    vehicle_id = assessed.vehicle_id
+    tab = open_tab(flight.dashboard.url)
+    page = tab.login(flight.dashboard.tokens["operator"], f"#/vehicles/{vehicle_id}")
+    view = page.get_by_test_id("vehicle-view")
+    expect(view).to_be_visible()
+    map_ = page.get_by_test_id("map")
+    expect(map_).to_have_attribute("data-mission", "1", timeout=15000)
+    expect(map_).not_to_have_attribute("data-footprints", "0")
+    expect(map_.locator("path.mission-route")).to_have_count(1)
+    expect(map_.locator("path.footprint").first).to_be_visible()
+    expect(map_.locator("img.hazard-image")).to_have_count(1)
+    expect(map_).to_have_attribute("data-vehicle", "1")
+    timeline = page.get_by_test_id("event-timeline")
+    expect(timeline.locator("[data-kind=assessed]")).to_have_count(1)
+    ParamClient(flight.operator, flight.vehicle).set("SIH_WIND_E", WIND_E_M_S, 9)
+    try:
+        expect(timeline.locator("[data-kind=hazard_detected]")).to_contain_text(
+            "wind", timeout=30000
+        )
+        verified = timeline.locator("[data-kind=verified]").first
+        expect(verified).to_be_visible(timeout=30000)
+        expect(verified.locator(".latency")).to_contain_text("ms")
+        chart = page.get_by_test_id("risk-chart")
+        expect(chart).to_have_attribute("data-reports", "1", timeout=30000)
+        expect(chart.locator("canvas")).to_have_count(1)
+        summary = page.get_by_test_id("vehicle-summary")
+        expect(summary).to_contain_text("verified")
+        expect(summary).to_contain_text("wind")
+        tab.screenshot("vehicle")
+        page.set_viewport_size({"width": 420, "height": 900})
+        expect(view).to_be_visible()
+        tab.screenshot("vehicle-narrow")
+    finally:
+        ParamClient(flight.operator, flight.vehicle).set("SIH_WIND_E", 0.0, 9)
