@@ -66,6 +66,7 @@ class Dashboard:
     store: Store
     server: ApiServer
     tokens: dict[str, str]
+    port: int = 0
     fleet: GroundFleet | None = None
     queue: object = None  # the assessment worker, when submissions are served
 
@@ -74,10 +75,8 @@ class Dashboard:
         return self.server.url
 
     def restart(self) -> None:
-        """Stop the HTTP server and start a new app on the same port (a service restart)."""
-        port = self.server.port
-        self.server.stop()
-        self.server = serve(self.store, self.fleet, self.queue, port)
+        """Start a new app on the port of the stopped one (the second half of a restart)."""
+        self.server = serve(self.store, self.fleet, self.queue, self.port)
 
 
 def serve(store: Store, fleet, queue, port: int = 0) -> ApiServer:
@@ -99,7 +98,7 @@ def role_tokens(store: Store) -> dict[str, str]:
 def dashboard_on(store: Store, fleet=None, queue=None) -> Iterator[Dashboard]:
     tokens = role_tokens(store)
     server = serve(store, fleet, queue)
-    dashboard = Dashboard(store, server, tokens, fleet, queue)
+    dashboard = Dashboard(store, server, tokens, server.port, fleet, queue)
     try:
         yield dashboard
     finally:
@@ -172,8 +171,9 @@ class Tab:
     shots: Path
     requests: list[str] = field(default_factory=list)
     console_errors: list[str] = field(default_factory=list)
-    # Chromium logs every 4xx answer as a console error; a test that provokes one on purpose
-    # names it here ("401 /api/v1/me"), and only that one is let through.
+    # Chromium logs every refused request (a 4xx, a closed port) as a console error; a test
+    # that provokes one on purpose names it here (a part of "<message> <path>"), and only
+    # those are let through.
     expected_refusals: set[str] = field(default_factory=set)
 
     def login(self, token: str, hash_: str = "#/fleet") -> Page:
@@ -210,7 +210,7 @@ def open_tab(browser, tmp_path) -> Iterator[Callable[..., Tab]]:
         tab = Tab(context.new_page(), base_url, tmp_path)
         tab.page.on("request", lambda request: tab.requests.append(request.url))
         tab.page.on("console", lambda message: _console(tab, message))
-        tab.page.on("pageerror", lambda error: tab.console_errors.append(f"page error: {error}"))
+        tab.page.on("pageerror", lambda error: tab.console_errors.append(f"uncaught {error.stack}"))
         tabs.append(tab)
         return tab
 
@@ -227,8 +227,7 @@ def open_tab(browser, tmp_path) -> Iterator[Callable[..., Tab]]:
 def _console(tab: Tab, message: ConsoleMessage) -> None:
     if message.type != "error":
         return
-    url = urlsplit(message.location.get("url", ""))
-    refusal = f"{message.text.rsplit('status of ', 1)[-1][:3]} {url.path}"
-    if message.text.startswith("Failed to load resource") and refusal in tab.expected_refusals:
+    seen = f"{message.text} {urlsplit(message.location.get('url', '')).path}"
+    if any(refusal in seen for refusal in tab.expected_refusals):
         return
     tab.console_errors.append(f"{message.text} at {message.location}")

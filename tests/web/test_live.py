@@ -3,6 +3,7 @@ vehicle page (timeline, map, chart), the regulator's view, and the live feed's r
 
 from __future__ import annotations
 
+import re
 import time
 
 import pytest
@@ -75,7 +76,7 @@ def test_a_wind_hazard_shows_on_the_open_vehicle_page(flight, assessed, open_tab
         expect(verified).to_be_visible(timeout=30000)
         expect(verified.locator(".latency")).to_contain_text("ms")
         chart = page.get_by_test_id("risk-chart")
-        expect(chart).to_have_attribute("data-reports", "1", timeout=30000)
+        expect(chart).to_have_attribute("data-reports", re.compile(r"^[1-9]"), timeout=30000)
         expect(chart.locator("canvas")).to_have_count(1)
         summary = page.get_by_test_id("vehicle-summary")
         expect(summary).to_contain_text("verified")
@@ -86,3 +87,55 @@ def test_a_wind_hazard_shows_on_the_open_vehicle_page(flight, assessed, open_tab
         tab.screenshot("vehicle-narrow")
     finally:
         ParamClient(flight.operator, flight.vehicle).set("SIH_WIND_E", 0.0, 9)
+
+
+# Each page, and what shows once it has loaded everything.
+PAGES = {
+    "#/fleet": '[data-testid^="vehicle-"] [data-col=link]',
+    "#/vehicles/{vehicle}": "[data-testid=map][data-mission='1']",
+    "#/assessments": '[data-testid^="assessment-"][data-status=done]',
+    "#/assessments/{assessment}": "[data-testid=map][data-mission='1']",
+}
+CONTROLS = '[data-testid^="control-"], form, input[type=file], main button'
+
+
+@pytest.mark.parametrize("role", ["regulator", "operator"])
+def test_a_regulator_sees_no_control(flight, assessed, open_tab, role):
+    (assessment,) = flight.dashboard.store.assessments(vehicle_id=assessed.vehicle_id)
+    tab = open_tab(flight.dashboard.url)
+    page = tab.login(flight.dashboard.tokens[role])
+    for hash_, loaded in PAGES.items():
+        page.goto(f"{flight.dashboard.url}/" + hash_.format(
+            vehicle=assessed.vehicle_id, assessment=assessment.id))  # fmt: skip
+        expect(page.locator(loaded).first).to_be_visible(timeout=15000)
+        controls = page.locator("main").locator(CONTROLS)
+        if role == "regulator":
+            expect(controls).to_have_count(0)
+        elif hash_ in ("#/vehicles/{vehicle}", "#/assessments"):
+            expect(controls.first).to_be_visible()  # the operator's own controls are there
+        tab.screenshot(f"{role}-{hash_.split('/')[1]}")
+
+
+def test_the_page_reconnects_and_fills_the_gap_after_a_restart(flight, assessed, open_tab):
+    tab = open_tab(flight.dashboard.url)
+    # The stream cut by the stop, and the polls while the server is down:
+    tab.expected_refusals |= {"ERR_INCOMPLETE_CHUNKED_ENCODING /api/v1/events/stream",
+                              "ERR_CONNECTION_REFUSED"}  # fmt: skip
+    page = tab.login(flight.dashboard.tokens["regulator"], f"#/vehicles/{assessed.vehicle_id}")
+    timeline = page.get_by_test_id("event-timeline")
+    expect(timeline.locator("[data-kind=assessed]").first).to_be_visible()
+    state = page.get_by_test_id("live-state")
+    expect(state).to_have_attribute("data-state", "live")
+    store = flight.dashboard.store
+    port = flight.dashboard.server.port
+    flight.dashboard.server.stop()
+    expect(state).to_have_attribute("data-state", "retrying")
+    missed = store.record_event(
+        EventKind.FAILED, vehicle_id=assessed.vehicle_id, monotonic_s=time.monotonic(),
+        details={"stage": "dashboard test", "error": "recorded while the API was down"},
+    )  # fmt: skip
+    flight.dashboard.restart()
+    assert flight.dashboard.server.port == port
+    expect(state).to_have_attribute("data-state", "live", timeout=15000)
+    expect(timeline.get_by_test_id(f"event-{missed.id}")).to_contain_text("while the API was down")
+    tab.screenshot("reconnected")

@@ -26,7 +26,7 @@ def test_each_role_logs_in_and_out(dashboard, open_tab, role):
 
 def test_a_wrong_token_gets_a_clear_message(dashboard, open_tab):
     tab = open_tab(dashboard.url)
-    tab.expected_refusals.add("401 /api/v1/me")
+    tab.expected_refusals.add("status of 401 (Unauthorized) /api/v1/me")
     page = tab.login("prg_not-a-token")
     expect(page.get_by_test_id("login-error")).to_contain_text("not accepted")
     expect(page.get_by_test_id("login-error")).to_contain_text("unknown, expired or revoked")

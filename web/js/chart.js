@@ -55,8 +55,10 @@ export class RiskChart {
   }
 
   draw() {
+    if (this.removed) return;
     const causes = Object.keys(CAUSE_COLOURS);
-    const planned = this.result ? causes.map((c) => plannedRiskToGo(this.result, c)) : [];
+    const planned = causes.map((c) => (this.result
+      ? plannedRiskToGo(this.result, c) : { times: [], values: [] }));
     const xs = [...new Set([
       ...(planned[0]?.times || []),
       ...this.reports.map((r) => r.event.details.mission_time_s),
@@ -111,6 +113,7 @@ export class RiskChart {
   }
 
   remove() {
+    this.removed = true;
     this.resize.disconnect();
     this.plot?.destroy();
   }

@@ -1,6 +1,6 @@
 // The dashboard shell: login state, the header, and a hash router over the views.
 
-import { get, session } from "./api.js";
+import { ApiError, get, session } from "./api.js";
 import { h } from "./dom.js";
 import { live } from "./live.js";
 import { renderAssessments } from "./views/assessments.js";
@@ -26,30 +26,44 @@ const header = {
 const LIVE_LABELS = { connecting: "connecting…", live: "live", retrying: "reconnecting…" };
 
 let caller = null; // GET /me: { name, role, operator }
-let cleanup = null;
+let shown = null; // the view on screen: { container, cleanup }
 
+// Each view renders into a container of its own, so a view still loading when the user moves
+// on writes only into its detached container, and is cleaned up as soon as it has loaded.
 async function route() {
-  cleanup?.();
-  cleanup = null;
+  const previous = shown;
+  const current = { container: h("div", { class: "view" }), cleanup: null };
+  shown = current;
+  previous?.cleanup?.();
+  view.replaceChildren(current.container);
+  let cleanup = null;
+  try {
+    cleanup = await renderRoute(current.container);
+  } catch (error) {
+    if (error instanceof ApiError && error.status === 401) return logout();
+    current.container.replaceChildren(h("p", { class: "error card" }, error.message));
+  }
+  if (shown === current) current.cleanup = cleanup;
+  else cleanup?.();
+}
+
+async function renderRoute(container) {
   if (!session.token || !caller) {
-    if (session.token && (await identify())) return route();
+    if (session.token && (await identify())) return renderRoute(container);
     showShell(false);
-    cleanup = renderLogin(view, { onLogin: login });
-    return;
+    return renderLogin(container, { onLogin: login });
   }
   showShell(true);
   const hash = location.hash || "#/fleet";
   for (const [pattern, render] of ROUTES) {
     const match = hash.match(pattern);
-    if (match) {
-      cleanup = await render(view, { caller, live, params: match.slice(1).map(Number) });
-      return;
-    }
+    if (match) return render(container, { caller, live, params: match.slice(1).map(Number) });
   }
   location.hash = "#/fleet";
+  return null;
 }
 
-// Who the stored token belongs to; false (and the token dropped) when it is refused.
+// Who the stored token belongs to; throws (and drops the token) when it is refused.
 async function identify() {
   try {
     caller = await get("me");
@@ -73,8 +87,8 @@ function logout() {
   session.token = null;
   caller = null;
   live.stop();
-  location.hash = "#/login";
-  route();
+  if (location.hash === "#/login") route();
+  else location.hash = "#/login";
 }
 
 function showShell(signedIn) {
@@ -97,4 +111,4 @@ live.addEventListener("state", (event) => {
 header.logout.addEventListener("click", logout);
 window.addEventListener("prreach:unauthorised", () => caller && logout());
 window.addEventListener("hashchange", route);
-route().catch(() => route());
+route();

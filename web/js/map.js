@@ -21,6 +21,7 @@ export class MissionMap {
     this.track = L.polyline([], { color: TRACK_COLOUR, weight: 3 }).addTo(this.map);
     this.vehicle = null;
     this.fitted = false;
+    this.removed = false; // a view's late answers may arrive after it was left
     this.element.dataset.footprints = "0";
     this.element.dataset.mission = "0";
   }
@@ -29,13 +30,15 @@ export class MissionMap {
   async showHazard(name) {
     const meta = await get(`maps/${encodeURIComponent(name)}`);
     const bounds = L.latLngBounds(meta.bounds);
+    const images = await Promise.all(Object.values(meta.layers).map(
+      async (layer) => (await fetchImage(layer.image)).blob()));
+    if (this.removed) return;
     const overlays = {};
-    for (const [outcome, layer] of Object.entries(meta.layers)) {
-      const blob = await (await fetchImage(layer.image)).blob();
-      overlays[outcome] = L.imageOverlay(URL.createObjectURL(blob), bounds, {
+    Object.keys(meta.layers).forEach((outcome, index) => {
+      overlays[outcome] = L.imageOverlay(URL.createObjectURL(images[index]), bounds, {
         opacity: 0.75, className: "hazard-image", alt: `${outcome} hazard map`,
       });
-    }
+    });
     this.hazardLayers = overlays;
     const first = meta.layers.person ? "person" : Object.keys(overlays)[0];
     overlays[first]?.addTo(this.map);
@@ -56,6 +59,7 @@ export class MissionMap {
   // The mission (line and waypoints) and its reach-set footprints from an assessment's
   // GeoJSON; `window` limits the footprints to one window (null: all of them).
   showGeometry(geometry, window = null) {
+    if (this.removed) return;
     this.geometry = geometry;
     this.mission.clearLayers();
     const route = L.geoJSON(geometry, {
@@ -112,7 +116,7 @@ export class MissionMap {
   }
 
   showVehicle(position) {
-    if (!position) return;
+    if (!position || this.removed) return;
     const latlng = L.latLng(position.latitude_deg, position.longitude_deg);
     const points = this.track.getLatLngs();
     if (!points.length || !points[points.length - 1].equals(latlng)) {
@@ -130,10 +134,11 @@ export class MissionMap {
   }
 
   invalidate() {
-    this.map.invalidateSize();
+    if (!this.removed) this.map.invalidateSize();
   }
 
   remove() {
+    this.removed = true;
     for (const layer of Object.values(this.hazardLayers)) URL.revokeObjectURL(layer._url);
     this.map.remove();
   }

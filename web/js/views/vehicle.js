@@ -42,6 +42,7 @@ export async function renderVehicle(root, { caller, live, params: [id] }) {
   const chart = new RiskChart(chartElement);
   const timeline = new Timeline(list, HISTORY);
   let assessmentId = null;
+  let hazard = null; // the hazard layer's loading, once
 
   const showAssessment = async () => {
     const page = await get(`assessments?vehicle_id=${id}&limit=1`);
@@ -54,7 +55,8 @@ export async function renderVehicle(root, { caller, live, params: [id] }) {
     fill(assessmentLink, "Assessment ", h("a", { href: `#/assessments/${latest.id}` }, `#${latest.id}`),
       `: ${detail.verdict}, risk ${probability(detail.risk)} against ${probability(detail.threshold)}`);
     chart.setAssessment(detail.result);
-    if (!map.element.dataset.hazard) await map.showHazard(detail.result.map || "default");
+    hazard ??= map.showHazard(detail.result.map || "default");
+    await hazard;
     map.showGeometry(geometry);
   };
   const onEvents = (events) => {
