@@ -28,6 +28,7 @@ from prreach_gcs.maps import load_map
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.fleet import GroundFleet
 from prreach_gcs.service.hazards import HazardConfig
+from prreach_gcs.service.jobs import AssessmentQueue
 from prreach_gcs.service.server import GroundService
 from prreach_gcs.service.vehicle import ServiceConfig
 from prreach_gcs.store import Store, create_store
@@ -68,7 +69,7 @@ class Dashboard:
     tokens: dict[str, str]
     port: int = 0
     fleet: GroundFleet | None = None
-    queue: object = None  # the assessment worker, when submissions are served
+    queue: AssessmentQueue | None = None
 
     @property
     def url(self) -> str:
@@ -107,11 +108,15 @@ def dashboard_on(store: Store, fleet=None, queue=None) -> Iterator[Dashboard]:
 
 @pytest.fixture
 def dashboard(tmp_path) -> Iterator[Dashboard]:
-    """The dashboard over an empty database, no vehicle link."""
+    """The dashboard over an empty database, no vehicle link, one assessment worker."""
     store = create_store(f"sqlite:///{tmp_path / 'web.db'}")
-    with dashboard_on(store) as running:
-        yield running
-    store.dispose()
+    queue = AssessmentQueue(store)
+    try:
+        with dashboard_on(store, queue=queue) as running:
+            yield running
+    finally:
+        queue.close()
+        store.dispose()
 
 
 @dataclass

@@ -17,10 +17,18 @@ export function probability(value) {
   return Math.abs(value) < 1e-3 ? value.toExponential(2) : value.toPrecision(3);
 }
 
-// A latency or duration in seconds, shown in ms below 10 s.
+// A probability close to 1 (success): enough decimals to show how far from 1 it is.
+export function nearOne(value) {
+  if (value === null || value === undefined || !Number.isFinite(value)) return DASH;
+  const gap = 1 - value;
+  if (gap <= 0) return "1";
+  return value.toFixed(Math.min(12, Math.max(3, Math.ceil(-Math.log10(gap)) + 2)));
+}
+
+// A latency or duration in seconds, shown in ms below 1 s.
 export function duration(seconds) {
   if (seconds === null || seconds === undefined || !Number.isFinite(seconds)) return DASH;
-  if (Math.abs(seconds) < 10) return `${Math.round(seconds * 1000)} ms`;
+  if (Math.abs(seconds) < 1) return `${Math.round(seconds * 1000)} ms`;
   if (Math.abs(seconds) < 600) return `${seconds.toFixed(1)} s`;
   return `${Math.floor(seconds / 60)} min ${Math.round(seconds % 60)} s`;
 }

@@ -62,6 +62,7 @@ function uploadForm(submitted) {
     const text = await chosen.text();
     const type = chosen.name.endsWith(".plan") ? "application/json" : "text/plain";
     const query = threshold.value ? `?threshold=${encodeURIComponent(threshold.value)}` : "";
+    message.className = "muted";
     message.textContent = `submitting ${chosen.name}…`;
     try {
       const accepted = await post(`assessments${query}`, text, type);
@@ -69,6 +70,7 @@ function uploadForm(submitted) {
         h("a", { href: `#/assessments/${accepted.id}` }, `#${accepted.id}`), ` ${accepted.status}`);
       submitted();
     } catch (error) {
+      message.className = "error";
       message.textContent = `${chosen.name}: ${error.message}`;
     }
   });

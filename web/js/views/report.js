@@ -3,7 +3,7 @@
 
 import { ApiError, authHeaders, get } from "../api.js";
 import { fill, h } from "../dom.js";
-import { duration, localDateTime, probability } from "../format.js";
+import { duration, localDateTime, nearOne, probability } from "../format.js";
 import { MissionMap } from "../map.js";
 import { originLabel } from "../events.js";
 import { verdictBadge } from "./assessments.js";
@@ -59,14 +59,14 @@ async function drawReport(section, assessment) {
         h("dt", {}, "Verdict"), h("dd", { "data-testid": "verdict" }, verdictBadge(assessment.verdict)),
         h("dt", {}, "Risk per flight"),
         h("dd", {}, `${probability(assessment.risk)} against a threshold of ${probability(assessment.threshold)}`),
-        h("dt", {}, "Success probability"), h("dd", {}, probability(assessment.success_probability)),
+        h("dt", {}, "Success probability"), h("dd", {}, nearOne(assessment.success_probability)),
         h("dt", {}, "Map"), h("dd", {}, result.map),
         h("dt", {}, "Submitted"), h("dd", {}, localDateTime(assessment.created_at)),
         h("dt", {}, "Engine"), h("dd", {}, assessment.engine_version || "–")),
       downloads(assessment)),
     h("div", { class: "report-grid" },
-      h("div", { class: "card map-card" }, h("h2", {}, "Mission and reach-set footprints"), mapElement),
-      h("div", { class: "card" }, h("h2", {}, "Risk per leg, cause and outcome"), riskTable(assessment))),
+      h("div", { class: "card" }, h("h2", {}, "Risk per leg, cause and outcome"), riskTable(assessment)),
+      h("div", { class: "card map-card" }, h("h2", {}, "Mission and reach-set footprints"), mapElement)),
     h("div", { class: "card" }, h("h2", {}, "PRR-offline gain sets"), gainTable(assessment)));
   const map = new MissionMap(mapElement);
   await map.showHazard(result.map || "default");
@@ -75,32 +75,41 @@ async function drawReport(section, assessment) {
   return map;
 }
 
+// Legs down, causes x outcomes across (two header rows), the whole mission last.
 function riskTable(assessment) {
-  const columns = [...new Set(assessment.risks.map((r) => `${r.cause}/${r.outcome}`))].sort();
+  const causes = [...new Set(assessment.risks.map((r) => r.cause))].sort();
+  const outcomes = [...new Set(assessment.risks.map((r) => r.outcome))].sort();
+  const columns = causes.flatMap((cause) => outcomes.map((outcome) => `${cause}/${outcome}`));
   const cell = new Map(assessment.risks.map((r) => [`${r.leg}:${r.cause}/${r.outcome}`, r.risk]));
   const legs = assessment.result.legs || [];
-  const headRow = h("tr", {}, h("th", { scope: "col" }, "Leg"), h("th", { scope: "col" }, "Start"),
-    h("th", { scope: "col" }, "Duration"),
-    ...columns.map((c) => h("th", { scope: "col" }, c.replace("/", " · "))));
+  const head = [
+    h("tr", {}, h("th", { rowspan: 2, scope: "col" }, "Leg"),
+      h("th", { rowspan: 2, scope: "col" }, "Start"), h("th", { rowspan: 2, scope: "col" }, "Duration"),
+      causes.map((cause) => h("th", { colspan: outcomes.length, scope: "colgroup", class: "group" }, cause))),
+    h("tr", {}, causes.flatMap(() => outcomes.map((outcome) => h("th", { scope: "col", class: "num" }, outcome)))),
+  ];
   const rows = legs.map((leg) => h("tr", {},
-    h("th", { scope: "row" }, `${leg.index} (item ${leg.item})`),
+    h("th", { scope: "row" }, `${leg.index}`, h("span", { class: "muted small" }, ` item ${leg.item}`)),
     h("td", { class: "num" }, duration(leg.start_time_s)),
     h("td", { class: "num" }, duration(leg.duration_s)),
     ...columns.map((c) => h("td", { class: "num" }, probability(cell.get(`${leg.index}:${c}`))))));
   rows.push(h("tr", { class: "total" }, h("th", { scope: "row" }, "Mission"), h("td"), h("td"),
     ...columns.map((c) => h("td", { class: "num" }, probability(cell.get(`null:${c}`))))));
   return h("div", { class: "table-wrap" },
-    h("table", { "data-testid": "risk-table" }, h("thead", {}, headRow), h("tbody", {}, rows)));
+    h("table", { class: "compact", "data-testid": "risk-table" }, h("thead", {}, head), h("tbody", {}, rows)),
+    h("p", { class: "muted small" }, "Probability per flight of each outcome under each hazard cause, with the scored gains."));
 }
 
 function gainTable(assessment) {
   if (!assessment.gain_sets.length) return h("p", { class: "muted" }, "none solved");
   return h("div", { class: "table-wrap" }, h("table", {},
-    h("thead", {}, h("tr", {}, ...["#", "Origin", "Cause", "Outcome", "Status", "Risk"]
-      .map((name) => h("th", { scope: "col" }, name)))),
+    h("thead", {}, h("tr", {}, ...["#", "Origin", "Cause", "Outcome", "Verified", "Status",
+      "Mission risk with it"].map((name) => h("th", { scope: "col" }, name)))),
     h("tbody", {}, assessment.gain_sets.map((g) => h("tr", {},
       h("td", {}, `#${g.id}`), h("td", {}, originLabel(g.origin)), h("td", {}, g.cause),
-      h("td", {}, g.outcome || "–"), h("td", {}, g.status),
+      h("td", {}, g.outcome || "–"),
+      h("td", {}, g.verification?.verified === undefined ? "–" : (g.verification.verified ? "yes" : "no")),
+      h("td", {}, g.status),
       h("td", { class: "num" }, probability(g.risk)))))));
 }
 
@@ -113,7 +122,7 @@ function downloads(assessment) {
     ["plot", "Plot (PNG)", `${base}/plot.png`, "image/png", `assessment-${assessment.id}.png`],
   ];
   return h("p", { class: "downloads" }, "Download: ", files.map(([key, label, url, accept, name]) =>
-    h("a", { href: "#", "data-testid": `download-${key}`, onclick: async (event) => {
+    h("a", { class: "download", href: "#", "data-testid": `download-${key}`, onclick: async (event) => {
       event.preventDefault();
       const response = await fetch(url, { headers: authHeaders({ Accept: accept }) });
       if (!response.ok) return;

@@ -1,0 +1,74 @@
+"""Assessments: an operator submits a mission file and watches it complete; the report."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from playwright.sync_api import expect
+
+from tests.web.conftest import ROOT
+
+MISSIONS = ROOT / "missions"
+
+
+@pytest.mark.parametrize(
+    "mission", ["center_city_east_short_hop.plan", "center_city_east_short_hop.waypoints"]
+)
+def test_an_operator_submits_a_mission_and_reads_its_report(dashboard, open_tab, mission):
+    tab = open_tab(dashboard.url)
+    page = tab.login(dashboard.tokens["operator"], "#/assessments")
+    form = page.get_by_test_id("control-submit-assessment")
+    form.locator('input[name="mission"]').set_input_files(MISSIONS / mission)
+    form.locator('button[type="submit"]').click()
+    expect(page.get_by_test_id("submit-message")).to_contain_text(f"{mission}: assessment #")
+    (record,) = dashboard.store.assessments()
+    row = page.get_by_test_id(f"assessment-{record.id}")
+    expect(row).to_be_visible()
+    expect(row).to_have_attribute("data-status", "done", timeout=120_000)
+    expect(row).to_contain_text("accept")
+    tab.screenshot("assessments")
+
+    row.get_by_role("link", name=f"#{record.id}").click()
+    report = page.get_by_test_id("assessment-report")
+    expect(report.get_by_test_id("verdict")).to_have_text("accept")
+    expect(report).to_contain_text("against a threshold of 0.00100")
+    table = report.get_by_test_id("risk-table")
+    # legs x (cause x outcome): three causes of two outcomes each, a row per leg and the total
+    expect(table.locator("thead tr").first.locator("th.group")).to_have_text(
+        ["rotor", "sensor", "wind"]
+    )
+    expect(table.locator("thead tr").nth(1).locator("th")).to_have_text(["building", "person"] * 3)
+    stored = dashboard.store.assessments()[0]
+    legs = len(stored.result["legs"])
+    expect(table.locator("tbody tr")).to_have_count(legs + 1)
+    map_ = report.get_by_test_id("map")
+    expect(map_).to_have_attribute("data-mission", "1")
+    expect(map_.locator("path.footprint").first).to_be_visible()
+    tab.screenshot("assessment")
+
+    with page.expect_download() as download:
+        report.get_by_test_id("download-json").click()
+    document = json.loads(download.value.path().read_text())
+    assert document["id"] == record.id and document["verdict"] == "accept"
+    with page.expect_download() as download:
+        report.get_by_test_id("download-geojson").click()
+    assert json.loads(download.value.path().read_text())["type"] == "FeatureCollection"
+    with page.expect_download() as download:
+        report.get_by_test_id("download-plot").click()
+    assert download.value.path().read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_bad_file_is_refused_with_its_reason(dashboard, open_tab, tmp_path):
+    bad = tmp_path / "broken.plan"
+    bad.write_text('{"fileType": "Plan", "mission": {"items": "nope"}}')
+    tab = open_tab(dashboard.url)
+    tab.expected_refusals.add("status of 422 (Unprocessable Entity) /api/v1/assessments")
+    page = tab.login(dashboard.tokens["operator"], "#/assessments")
+    form = page.get_by_test_id("control-submit-assessment")
+    form.locator('input[name="mission"]').set_input_files(bad)
+    form.locator('button[type="submit"]').click()
+    message = page.get_by_test_id("submit-message")
+    expect(message).to_contain_text("broken.plan: ")
+    expect(message).to_contain_text("field 'mission.version': missing")
+    assert dashboard.store.assessments() == []
