@@ -5,18 +5,24 @@ this process, uploads the sample mission as an operator would (over the API link
 through the service's arm authorisation, starts the mission, injects the hazard when the
 vehicle is part-way, waits for the response, lets the flight finish and prints the
 assessment, the event timeline with latencies and the risk-to-go before and after the new
-gains.  The records stay in ``--db``.  Every process it starts is stopped on exit.
+gains.  The REST API and the dashboard are served meanwhile (``--http``), with a read-only
+token printed for them; ``--keep`` leaves both up after the flight until Ctrl-C.  The
+records stay in ``--db``.  Every process it starts is stopped on exit.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
+from prreach_gcs.api.server import DEFAULT_HTTP, ApiServer, service_api
+from prreach_gcs.api.web import BUILD_COMMAND, WEB_DIR, dashboard_ready
 from prreach_gcs.commands.serve import format_event
 from prreach_gcs.link import CommandClient, LinkError, MavlinkEndpoint, MissionClient, ParamClient
 from prreach_gcs.link.commands import wait_for
@@ -27,6 +33,7 @@ from prreach_gcs.service.convert import link_items_from_mission
 from prreach_gcs.service.server import SWITCH_INTERVAL_S, GroundService
 from prreach_gcs.service.vehicle import ServiceConfig, VehicleSession
 from prreach_gcs.store import Event, EventKind, Store, create_store
+from prreach_gcs.store.access import Role, create_token
 from sim.harness import poll_until, running_sim
 
 DEFAULT_MISSION = project_root() / "missions" / "center_city_east_short_hop.plan"
@@ -70,6 +77,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="FRACTION",
         help="inject when this fraction of the mission's items is done",
     )
+    parser.add_argument(
+        "--http",
+        default=DEFAULT_HTTP,
+        metavar="HOST:PORT",
+        help=f"serve the REST API and the dashboard there (default {DEFAULT_HTTP}; port 0: any)",
+    )
+    parser.add_argument(
+        "--keep",
+        action="store_true",
+        help="after the flight, keep the simulator, the service and the dashboard up until Ctrl-C",
+    )
     parser.set_defaults(func=run)
 
 
@@ -103,19 +121,50 @@ def run(args: argparse.Namespace) -> int:
             sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]),
             sysid=OPERATOR_SYSID, compid=190,
         )  # fmt: skip
+        http = None
         try:
+            http = _serve_dashboard(args.http, store, service)
             code = _fly(args, mission, sim, service, operator)
-        except (LinkError, TimeoutError) as error:
+            if args.keep:
+                _wait_for_ctrl_c(http)
+        except (LinkError, TimeoutError, OSError) as error:
             print(f"prreach-gcs demo: error: {error}\n--- simulator log ---\n"
                   f"{sim.log_text()[-2000:]}", file=sys.stderr)  # fmt: skip
             code = 2
         finally:
+            if http is not None:
+                http.stop()
             operator.close()
             service.stop()
     _print_summary(store, first_event)
     store.dispose()
     print(f"records kept in {args.db}")
     return code
+
+
+def _serve_dashboard(address: str, store: Store, service: GroundService) -> ApiServer:
+    """The API and the dashboard over the demo's records, and a read-only token for them."""
+    http = service_api(address, store, service, "default").start()
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    _, token = create_token(store, name=f"demo-viewer-{stamp}", role=Role.REGULATOR,
+                            expires_days=1.0)  # fmt: skip
+    if dashboard_ready(WEB_DIR):
+        print(f"dashboard: {http.url}/  (read-only token, valid for a day: {token})", flush=True)
+    else:
+        print(f"no dashboard (run `{BUILD_COMMAND}` first); REST API on {http.url}/api/v1 "
+              f"(read-only token, valid for a day: {token})", flush=True)  # fmt: skip
+    return http
+
+
+def _wait_for_ctrl_c(http: ApiServer) -> None:
+    stop = threading.Event()
+    previous = signal.signal(signal.SIGINT, lambda *_: stop.set())
+    print(f"the flight is over; the dashboard stays up at {http.url}/ until Ctrl-C", flush=True)
+    try:
+        while not stop.wait(0.5):
+            pass
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _fly(args, mission, sim, service: GroundService, operator: MavlinkEndpoint) -> int:

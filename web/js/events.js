@@ -9,9 +9,12 @@ export function originLabel(origin) {
   return ORIGINS[origin] || origin || "LQR";
 }
 
+// Gain sets are named by their record id (as in the fleet and the API), with the id the
+// vehicle knows them by (PRR_GAIN_ID).
 function gainText(d) {
-  const gain = d.gain_id !== undefined ? ` #${d.gain_id}` : "";
-  return `${originLabel(d.origin)} gain set${gain} (${d.cause})`;
+  const record = d.gain_set_id !== undefined ? ` #${d.gain_set_id}` : "";
+  const onVehicle = d.gain_id !== undefined ? `, PRR_GAIN_ID ${d.gain_id}` : "";
+  return `${originLabel(d.origin)} gain set${record} (${d.cause}${onVehicle})`;
 }
 
 const DESCRIPTIONS = {

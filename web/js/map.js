@@ -26,8 +26,9 @@ export class MissionMap {
     this.element.dataset.mission = "0";
   }
 
-  // The hazard map `name`: one overlay per outcome behind a person / building toggle.
-  async showHazard(name) {
+  // The hazard map `name`: one overlay per outcome behind a person / building toggle,
+  // `outcome`'s shown first.
+  async showHazard(name, outcome = "person") {
     const meta = await get(`maps/${encodeURIComponent(name)}`);
     const bounds = L.latLngBounds(meta.bounds);
     const images = await Promise.all(Object.values(meta.layers).map(
@@ -40,7 +41,7 @@ export class MissionMap {
       });
     });
     this.hazardLayers = overlays;
-    const first = meta.layers.person ? "person" : Object.keys(overlays)[0];
+    const first = meta.layers[outcome] ? outcome : Object.keys(overlays)[0];
     overlays[first]?.addTo(this.map);
     L.control.layers(overlays, {}, { collapsed: false, position: "topright" }).addTo(this.map);
     const legend = L.control({ position: "bottomright" });
