@@ -16,6 +16,7 @@ import sys
 import threading
 
 from prreach_gcs.api.server import DEFAULT_HTTP, service_api
+from prreach_gcs.api.web import WEB_DIR, dashboard_ready
 from prreach_gcs.maps.errors import MapDataError
 from prreach_gcs.maps.registry import load_map
 from prreach_gcs.service.assessment import AssessmentConfig
@@ -122,6 +123,8 @@ def run(args: argparse.Namespace) -> int:
         if http is not None:
             http.start()
             print(f"REST API on {http.url}/api/v1 (docs {http.url}/api/v1/docs)", flush=True)
+            if dashboard_ready(WEB_DIR):
+                print(f"dashboard on {http.url}/", flush=True)
         _tail_events(store, stop, args.duration)
     finally:
         if http is not None:

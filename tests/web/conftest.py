@@ -3,21 +3,21 @@ on a real uvicorn, and a ground service on a simulator for the live tests.
 
 Every page a test opens records its requests and console messages; at the end of the test
 the page must have asked nothing of any host but the server and logged no console error, and
-its screenshots are in the test's ``tmp_path`` (``PRREACH_SCREENSHOTS=DIR`` also keeps the
-named ones there; ``docs/screenshots`` holds the committed ones).
+its screenshots are in the test's ``tmp_path``.  ``PRREACH_SCREENSHOTS=docs/screenshots``
+also copies the ones the README shows there.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
-import shutil
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import urlsplit
 
 import pytest
+from PIL import Image
 from playwright.sync_api import Browser, ConsoleMessage, Page, sync_playwright
 
 from prreach_gcs.api.app import create_app
@@ -187,13 +187,15 @@ class Tab:
         self.page.click('button[type="submit"]')
         return self.page
 
-    def screenshot(self, name: str) -> Path:
+    def screenshot(self, name: str, *, docs: bool = False) -> Path:
+        """Save the page as ``name.png``; a ``docs`` one also goes to $PRREACH_SCREENSHOTS."""
         path = self.shots / f"{name}.png"
         self.page.screenshot(path=path, full_page=True)
         keep = os.environ.get("PRREACH_SCREENSHOTS")
-        if keep:
+        if keep and docs:  # 256 colours: a third of the size, the same to the eye
             Path(keep).mkdir(parents=True, exist_ok=True)
-            shutil.copy(path, Path(keep) / path.name)
+            with Image.open(path) as image:
+                image.quantize(256).save(Path(keep) / path.name, optimize=True)
         return path
 
     def foreign_requests(self) -> list[str]:

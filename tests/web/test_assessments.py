@@ -27,7 +27,7 @@ def test_an_operator_submits_a_mission_and_reads_its_report(dashboard, open_tab,
     expect(row).to_be_visible()
     expect(row).to_have_attribute("data-status", "done", timeout=120_000)
     expect(row).to_contain_text("accept")
-    tab.screenshot("assessments")
+    tab.screenshot("assessments", docs=True)
 
     row.get_by_role("link", name=f"#{record.id}").click()
     report = page.get_by_test_id("assessment-report")
@@ -45,7 +45,7 @@ def test_an_operator_submits_a_mission_and_reads_its_report(dashboard, open_tab,
     map_ = report.get_by_test_id("map")
     expect(map_).to_have_attribute("data-mission", "1")
     expect(map_.locator("path.footprint").first).to_be_visible()
-    tab.screenshot("assessment")
+    tab.screenshot("assessment", docs=True)
 
     with page.expect_download() as download:
         report.get_by_test_id("download-json").click()

@@ -49,7 +49,7 @@ def test_fleet_shows_the_live_sim_vehicle(flight, open_tab):
     expect(row.locator("[data-col=last-event]")).to_contain_text("a marker event", timeout=5000)
     shown_s = time.monotonic() - started
     assert shown_s < 1.0, f"the event took {shown_s:.2f} s to show (id {recorded.id})"
-    tab.screenshot("fleet")
+    tab.screenshot("fleet-live")
 
 
 def test_a_wind_hazard_shows_on_the_open_vehicle_page(flight, assessed, open_tab):
@@ -81,10 +81,18 @@ def test_a_wind_hazard_shows_on_the_open_vehicle_page(flight, assessed, open_tab
         summary = page.get_by_test_id("vehicle-summary")
         expect(summary).to_contain_text("verified")
         expect(summary).to_contain_text("wind")
-        tab.screenshot("vehicle")
+        tab.screenshot("vehicle", docs=True)
         page.set_viewport_size({"width": 420, "height": 900})
         expect(view).to_be_visible()
-        tab.screenshot("vehicle-narrow")
+        # narrow: one column, nothing wider than the window (wide tables scroll in their box)
+        assert page.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
+        tab.screenshot("vehicle-narrow", docs=True)
+        page.set_viewport_size({"width": 1280, "height": 800})
+        page.get_by_test_id("nav-fleet").click()
+        row = page.get_by_test_id(f"vehicle-{vehicle_id}")
+        expect(row.locator("[data-col=gain-set]")).to_contain_text("verified")
+        expect(row.locator("[data-col=hazards]")).to_contain_text("wind")
+        tab.screenshot("fleet", docs=True)
     finally:
         ParamClient(flight.operator, flight.vehicle).set("SIH_WIND_E", 0.0, 9)
 
