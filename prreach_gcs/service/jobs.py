@@ -28,7 +28,7 @@ from prreach_gcs.mission import (
     parse_wpl,
 )
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
-from prreach_gcs.service.geometry import assessment_artifacts
+from prreach_gcs.service.geometry import Artifacts, assessment_artifacts
 from prreach_gcs.service.records import complete_submission
 from prreach_gcs.store import Assessment, AssessmentStatus, Store
 from prreach_gcs.store.submissions import queue_assessment, set_assessment_status
@@ -50,18 +50,20 @@ FILE_FORMATS = ("plan", "wpl")
 
 
 class SubmissionError(ValueError):
-    """A submission cannot be assessed; ``file``, ``item`` and ``field`` say where."""
+    """A submission cannot be assessed.  ``str()`` is the whole one-line message; ``file``,
+    ``item`` and ``field`` say where, ``reason`` what."""
 
     def __init__(
         self,
-        message: str,
+        reason: str,
         *,
         file: str | None = None,
         item: int | None = None,
         field: str | None = None,
+        message: str | None = None,
     ) -> None:
-        super().__init__(message)
-        self.file, self.item, self.field = file, item, field
+        super().__init__(message or (reason if file is None else f"{file}: {reason}"))
+        self.reason, self.file, self.item, self.field = reason, file, item, field
 
 
 @dataclass(frozen=True)
@@ -74,13 +76,6 @@ class AssessmentRequest:
     map_name: str = "default"
     config: AssessmentConfig = field(default_factory=AssessmentConfig)
     cruise_speed_m_s: float = DEFAULT_CRUISE_SPEED_M_S
-
-
-@dataclass(frozen=True)
-class JobResult:
-    assessment: MissionAssessment
-    geometry: dict[str, Any]
-    plot_png: bytes
 
 
 def make_request(
@@ -122,7 +117,7 @@ def parse_request(request: AssessmentRequest) -> Mission:
         return parse_plan(request.content, source=request.name)
     except MissionFormatError as error:
         raise SubmissionError(
-            error.reason, file=error.source, item=error.item, field=error.field
+            error.reason, file=error.source, item=error.item, field=error.field, message=str(error)
         ) from error
     except MissionError as error:
         raise SubmissionError(str(error), file=request.name) from error
@@ -133,7 +128,7 @@ def _map(name: str) -> NamedMap:
     return load_map(name)  # once per worker process
 
 
-def run_assessment(request: AssessmentRequest) -> JobResult:
+def run_assessment(request: AssessmentRequest) -> tuple[MissionAssessment, Artifacts]:
     """The whole assessment of ``request`` (what ``prreach-gcs assess`` computes), with its
     GeoJSON and plot; runs in a worker process."""
     named = _map(request.map_name)
@@ -143,7 +138,7 @@ def run_assessment(request: AssessmentRequest) -> JobResult:
     assessment = assess_mission(
         mission, named.maps, named.frame, config=request.config, map_name=named.name
     )
-    return JobResult(assessment, *assessment_artifacts(assessment, named.maps, named.frame))
+    return assessment, assessment_artifacts(assessment, named)
 
 
 class AssessmentQueue:
@@ -178,14 +173,13 @@ class AssessmentQueue:
     def _run(self, assessment_id: int, request: AssessmentRequest) -> None:
         self._write(set_assessment_status, assessment_id, AssessmentStatus.RUNNING)
         try:
-            result = self._pool.submit(run_assessment, request).result()
+            assessment, artifacts = self._pool.submit(run_assessment, request).result()
         except Exception as error:  # any failure is the submission's outcome, not a crash
             log.warning("assessment %d failed: %s", assessment_id, error)
             self._write(set_assessment_status, assessment_id, AssessmentStatus.FAILED,
                         error=_describe(error), final=True)  # fmt: skip
             return
-        self._write(complete_submission, assessment_id, result.assessment,
-                    geometry=result.geometry, plot_png=result.plot_png, final=True)  # fmt: skip
+        self._write(complete_submission, assessment_id, assessment, artifacts, final=True)
 
     def _write(
         self, write: Callable[..., Any], assessment_id: int, *args: Any, final: bool = False,

@@ -14,7 +14,7 @@ import anyio
 from fastapi import APIRouter, Query, Request, Response
 
 from prreach_gcs.api.deps import Caller, OperatorCaller, QueueDep, Reader, StoreDep
-from prreach_gcs.api.params import IdFilter, PagingDep, RecordId, TimesDep, page_of
+from prreach_gcs.api.params import IdFilter, RecordId, WindowDep, page_of
 from prreach_gcs.api.problems import ProblemError
 from prreach_gcs.api.schemas import (
     API_PREFIX,
@@ -52,8 +52,7 @@ MISSION_BODY = {
 def list_assessments(
     caller: Reader,
     store: StoreDep,
-    paging: PagingDep,
-    times: TimesDep,
+    window: WindowDep,
     operator: Annotated[
         str | None, Query(description="submitted by or for this organisation")
     ] = None,
@@ -65,9 +64,7 @@ def list_assessments(
         store,
         Assessment,
         caller.scope,
-        limit=paging.limit,
-        before_id=paging.before_id,
-        times=times,
+        window,
         operator=operator,
         vehicle_id=vehicle_id,
         verdict=verdict,
@@ -149,19 +146,8 @@ def _text(body: bytes, name: str) -> str:
 def _bad_mission(error: SubmissionError) -> ProblemError:
     where = {"file": error.file, "item": error.item, "field": error.field}
     return ProblemError(
-        422,
-        str(error) if error.file is None else _located(error),
-        errors=[{"location": "body", "message": str(error), **where}],
+        422, str(error), errors=[{"location": "body", "message": error.reason, **where}]
     )
-
-
-def _located(error: SubmissionError) -> str:
-    parts = [error.file or "mission"]
-    if error.item is not None:
-        parts.append(f"item {error.item}")
-    if error.field is not None:
-        parts.append(f"field {error.field!r}")
-    return f"{': '.join([parts[0], ', '.join(parts[1:])] if len(parts) > 1 else parts)}: {error}"
 
 
 @router.get("/{assessment_id}", summary="An assessment: status, verdict, risks, gain sets")
