@@ -202,6 +202,10 @@ class AssessmentDetail(AssessmentSummary):
     risks: list[RiskRowPublic] = Field(description="per leg x cause x outcome (scored gains)")
     gain_sets: list[GainSetSummary] = Field(description="PRR-offline gain sets and their status")
     result: dict[str, Any] | None = Field(description="the full assessment document")
+    artifacts_ready: bool = Field(
+        False,
+        description="the geometry and plot links answer (a vehicle's are drawn shortly after)",
+    )
 
 
 # -- audit ------------------------------------------------------------------------------------

@@ -18,6 +18,7 @@ from prreach_gcs.api.schemas import (
 )
 from prreach_gcs.service.fleet import Fleet
 from prreach_gcs.store import Assessment, Event, EventKind, Flight, GainSet, Store, Vehicle, queries
+from prreach_gcs.store.submissions import has_artifacts
 
 __all__ = [
     "assessment_detail",
@@ -160,6 +161,7 @@ def assessment_detail(assessment: Assessment, store: Store) -> AssessmentDetail:
             ],
             "gain_sets": [gain_set_summary(g) for g in gain_sets],
             "result": assessment.result,
+            "artifacts_ready": has_artifacts(store, assessment.id),
         }
     )
 

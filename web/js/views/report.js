@@ -25,11 +25,13 @@ export async function renderReport(root, { params: [id] }) {
       return null;
     }
     if (stopped) return null;
-    if (assessment.status === "done" || assessment.status === "failed") {
+    // A vehicle's assessment is done a moment before its geometry is drawn.
+    if (assessment.status === "failed" || (assessment.status === "done" && assessment.artifacts_ready)) {
       map = await drawReport(section, assessment);
       break;
     }
-    fill(section, header(assessment), h("p", { class: "card muted" }, `${assessment.status}…`));
+    const waiting = assessment.status === "done" ? "drawing the map" : assessment.status;
+    fill(section, header(assessment), h("p", { class: "card muted" }, `${waiting}…`));
     await new Promise((resolve) => setTimeout(resolve, POLL_MS));
     if (stopped) return null;
   }

@@ -44,20 +44,26 @@ export async function renderVehicle(root, { caller, live, params: [id] }) {
   let assessmentId = null;
   let hazard = null; // the hazard layer's loading, once
 
+  // The latest done assessment, once its geometry is stored (a vehicle's is drawn just after
+  // the figures): looked for at load, on every "assessed" event and then on each poll.
+  let wanted = true;
   const showAssessment = async () => {
     const page = await get(`assessments?vehicle_id=${id}&limit=1`);
     const latest = page.items.find((a) => a.status === "done");
-    if (!latest || latest.id === assessmentId) return;
+    if (!latest) return;
+    const detail = await get(`assessments/${latest.id}`);
+    if (!detail.artifacts_ready || latest.id === assessmentId) {
+      wanted = !detail.artifacts_ready;
+      return;
+    }
     assessmentId = latest.id;
-    const [detail, geometry] = await Promise.all([
-      get(`assessments/${latest.id}`), get(`assessments/${latest.id}/geometry`),
-    ]);
+    wanted = false;
     fill(assessmentLink, "Assessment ", h("a", { href: `#/assessments/${latest.id}` }, `#${latest.id}`),
       `: ${detail.verdict}, risk ${probability(detail.risk)} against ${probability(detail.threshold)}`);
     chart.setAssessment(detail.result);
     hazard ??= map.showHazard(detail.result.map || "default", detail.result.assumptions?.primary_outcome);
     await hazard;
-    map.showGeometry(geometry);
+    map.showGeometry(await get(`assessments/${latest.id}/geometry`));
   };
   const onEvents = (events) => {
     for (const event of timeline.add(events)) {
@@ -68,6 +74,7 @@ export async function renderVehicle(root, { caller, live, params: [id] }) {
     vehicle = await get(`vehicles/${id}`);
     drawSummary(summary, vehicle);
     map.showVehicle(vehicle.live?.position);
+    if (wanted) await showAssessment();
   };
 
   await live.start();
@@ -75,24 +82,19 @@ export async function renderVehicle(root, { caller, live, params: [id] }) {
   const unsubscribe = live.subscribe((event) => {
     if (event.vehicle_id !== id) return;
     onEvents([event]);
-    if (event.kind === "assessed") showAssessment().catch(reportError);
+    if (event.kind === "assessed") wanted = true;
     poll.trigger();
   });
   drawSummary(summary, vehicle);
   onEvents((await get(`vehicles/${id}/events?limit=${HISTORY}`)).items);
-  await showAssessment().catch(reportError);
+  await poll.trigger();
   map.invalidate();
-  poll.trigger();
   return () => {
     unsubscribe();
     poll.stop();
     chart.remove();
     map.remove();
   };
-}
-
-function reportError(error) {
-  if (!(error instanceof ApiError && error.status === 404)) console.warn(error.message);
 }
 
 function drawSummary(element, vehicle) {
