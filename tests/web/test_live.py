@@ -74,7 +74,7 @@ def test_a_wind_hazard_shows_on_the_open_vehicle_page(flight, assessed, open_tab
         )
         verified = timeline.locator("[data-kind=verified]").first
         expect(verified).to_be_visible(timeout=30000)
-        expect(verified.locator(".latency")).to_contain_text("ms")
+        expect(verified.locator(".latency")).to_have_text(re.compile(r"^\+[\d.]+ (ms|s)$"))
         chart = page.get_by_test_id("risk-chart")
         expect(chart).to_have_attribute("data-reports", re.compile(r"^[1-9]"), timeout=30000)
         expect(chart.locator("canvas")).to_have_count(1)

@@ -3,7 +3,6 @@
 
 import { h } from "./dom.js";
 import { duration, percentChange, probability } from "./format.js";
-import { originLabel } from "./events.js";
 import { CAUSE_COLOURS } from "./map.js";
 
 const HEIGHT = 240;
@@ -46,11 +45,11 @@ export class RiskChart {
     this.draw();
   }
 
-  // A risk_to_go event (with the gain set it followed, when known).
-  addReport(event, gainSet = null) {
-    if (this.reports.some((r) => r.event.id === event.id)) return;
-    this.reports.push({ event, gainSet });
-    this.reports.sort((a, b) => a.event.details.mission_time_s - b.event.details.mission_time_s);
+  // A risk_to_go event: the rest of the flight's risk with the gains before and after.
+  addReport(event) {
+    if (this.reports.some((r) => r.id === event.id)) return;
+    this.reports.push(event);
+    this.reports.sort((a, b) => a.details.mission_time_s - b.details.mission_time_s);
     this.draw();
   }
 
@@ -61,15 +60,15 @@ export class RiskChart {
       ? plannedRiskToGo(this.result, c) : { times: [], values: [] }));
     const xs = [...new Set([
       ...(planned[0]?.times || []),
-      ...this.reports.map((r) => r.event.details.mission_time_s),
+      ...this.reports.map((r) => r.details.mission_time_s),
     ])].sort((a, b) => a - b);
     const at = (times, values) => xs.map((x) => {
       const i = times.indexOf(x);
       return i < 0 ? null : values[i];
     });
     const reportSeries = (key) => at(
-      this.reports.map((r) => r.event.details.mission_time_s),
-      this.reports.map((r) => r.event.details[key]),
+      this.reports.map((r) => r.details.mission_time_s),
+      this.reports.map((r) => r.details[key]),
     );
     const data = [
       xs,
@@ -104,11 +103,10 @@ export class RiskChart {
     this.plot = new uPlot(options, data, this.plotHolder);
     this.element.dataset.reports = String(this.reports.length);
     this.element.replaceChildren(this.plotHolder, this.changes);
-    this.changes.replaceChildren(...this.reports.map(({ event, gainSet }) => h("li", {},
-      `t = ${duration(event.details.mission_time_s)} into the mission (${event.details.cause}): `,
-      `${probability(event.details.before)} → ${probability(event.details.after)} `,
-      h("span", { class: "muted" }, percentChange(event.details.before, event.details.after)),
-      gainSet ? ` with ${originLabel(gainSet.origin)} #${gainSet.id}` : "",
+    this.changes.replaceChildren(...this.reports.map(({ details: d }) => h("li", {},
+      `t = ${duration(d.mission_time_s)} into the mission (${d.cause}): `,
+      `${probability(d.before)} → ${probability(d.after)} `,
+      h("span", { class: "muted" }, percentChange(d.before, d.after)),
     )));
   }
 

@@ -60,7 +60,7 @@ export function timelineItem(event) {
   const [label, text] = describe(event);
   const since = event.details?.since_detection_s;
   return h("li", { class: `event kind-${event.kind}`, "data-testid": `event-${event.id}`,
-                   "data-kind": event.kind },
+                   "data-id": event.id, "data-kind": event.kind },
     h("time", { datetime: event.wall_time, title: event.wall_time }, localTime(event.wall_time)),
     h("span", { class: "label" }, label),
     h("span", { class: "text" }, text),
@@ -84,7 +84,7 @@ export class Timeline {
     for (const event of fresh.sort((a, b) => a.id - b.id)) {
       this.ids.add(event.id);
       const item = timelineItem(event);
-      const after = [...this.list.children].find((li) => Number(li.dataset.testid.slice(6)) < event.id);
+      const after = [...this.list.children].find((li) => Number(li.dataset.id) < event.id);
       this.list.insertBefore(item, after || null);
     }
     while (this.list.children.length > this.limit) this.list.lastElementChild.remove();

@@ -25,6 +25,9 @@ export class LiveFeed extends EventTarget {
     this.ready = get("events?limit=1").then((page) => {
       this.lastId = page.items.length ? page.items[0].id : 0;
       this.run();
+    }, (error) => {
+      this.ready = null; // the next start tries again
+      throw error;
     });
     return this.ready;
   }

@@ -22,6 +22,8 @@ export class MissionMap {
     this.vehicle = null;
     this.fitted = false;
     this.removed = false; // a view's late answers may arrive after it was left
+    this.geometry = null;
+    this.centres = []; // each footprint's window and centre, for the vehicle's window
     this.element.dataset.footprints = "0";
     this.element.dataset.mission = "0";
   }
@@ -62,6 +64,9 @@ export class MissionMap {
   showGeometry(geometry, window = null) {
     if (this.removed) return;
     this.geometry = geometry;
+    this.centres = geometry.features.filter((f) => f.properties.kind === "footprint").map((f) => ({
+      window: f.properties.window, centre: L.geoJSON(f).getBounds().getCenter(),
+    }));
     this.mission.clearLayers();
     const route = L.geoJSON(geometry, {
       filter: (feature) => feature.properties.kind === "mission",
@@ -75,6 +80,7 @@ export class MissionMap {
       }
     }
     this.element.dataset.mission = String(route.getLayers().length);
+    this.window = undefined; // new footprints: redraw whichever window is asked for
     this.showWindow(window);
     if (!this.fitted && this.mission.getLayers().length) {
       this.map.fitBounds(this.mission.getBounds().pad(0.3));
@@ -104,13 +110,11 @@ export class MissionMap {
   nearestWindow(latlng) {
     let best = null;
     let bestDistance = Infinity;
-    for (const feature of this.geometry?.features || []) {
-      if (feature.properties.kind !== "footprint") continue;
-      const centre = L.geoJSON(feature).getBounds().getCenter();
+    for (const { window, centre } of this.centres) {
       const distance = this.map.distance(latlng, centre);
       if (distance < bestDistance) {
         bestDistance = distance;
-        best = feature.properties.window;
+        best = window;
       }
     }
     return best;

@@ -32,7 +32,7 @@ export async function renderFleet(root, { live }) {
     vehicles = (await get("vehicles?limit=500")).items;
     await Promise.all(vehicles.filter((v) => !lastEvents.has(v.id)).map(async (v) => {
       const page = await get(`vehicles/${v.id}/events?limit=1`);
-      if (page.items.length) lastEvents.set(v.id, page.items[0]);
+      lastEvents.set(v.id, page.items[0] ?? null); // later ones arrive on the live feed
     }));
     draw();
   };
