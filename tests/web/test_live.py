@@ -49,6 +49,7 @@ def test_fleet_shows_the_live_sim_vehicle(flight, open_tab):
     expect(row.locator("[data-col=last-event]")).to_contain_text("a marker event", timeout=5000)
     shown_s = time.monotonic() - started
     assert shown_s < 1.0, f"the event took {shown_s:.2f} s to show (id {recorded.id})"
+    print(f"event {recorded.id} on the open page {shown_s * 1e3:.0f} ms after it was recorded")
     tab.screenshot("fleet-live")
 
 
