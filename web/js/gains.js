@@ -1,7 +1,7 @@
 // How a vehicle's state reads in a cell: link, armed, hazards, gain set, risk-to-go.
 
 import { h } from "./dom.js";
-import { probability, percentChange } from "./format.js";
+import { duration, percentChange, probability } from "./format.js";
 import { originLabel } from "./events.js";
 
 export function linkBadge(live) {
@@ -24,13 +24,15 @@ export function hazardBadges(live) {
 export function gainSetCell(gainSet) {
   if (!gainSet) return h("span", { class: "muted" }, "LQR (vehicle's own)");
   const verification = gainSet.verification || {};
-  const verified = verification.verified;
+  const verified = verification.verified; // an offline set's check; online sets fly only verified
+  const solved = verification.solve_time_s;
   return h("span", {},
     `#${gainSet.id} ${originLabel(gainSet.origin)} (${gainSet.cause})`,
     " ",
     h("span", { class: `badge ${gainSet.status === "verified" ? "ok" : "warn"}` }, gainSet.status),
     verified === undefined ? null : h("span", { class: `badge ${verified ? "ok" : "warn"}` },
       verified ? "risk-bounded" : "not risk-bounded"),
+    Number.isFinite(solved) ? h("span", { class: "muted small" }, ` solved in ${duration(solved)}`) : null,
   );
 }
 
