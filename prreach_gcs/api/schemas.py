@@ -235,7 +235,7 @@ class MapLayer(Schema):
     units: str
     min: float
     max: float
-    image: str = Field(description="the layer's PNG (north up, transparent where 0)")
+    image: str = Field(description="the layer as a PNG data: URL (north up, transparent where 0)")
 
 
 class HazardMapPublic(Schema):

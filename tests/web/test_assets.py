@@ -1,14 +1,20 @@
 """What the app serves for the dashboard: our pages and the pinned, licensed vendor files only;
-and the two routes the dashboard adds to the API (the caller, the hazard-map overlays)."""
+and the two routes the dashboard adds to the API (the caller, an assessment's hazard map)."""
 
 from __future__ import annotations
 
+import base64
 import json
 
 import httpx
 import pytest
 
 from prreach_gcs.api.web import WEB_DIR
+from prreach_gcs.maps import load_map
+from prreach_gcs.mission import format_plan, load_mission
+from prreach_gcs.service.assessment import AssessmentConfig, assess_mission
+from prreach_gcs.service.records import save_assessment
+from tests.web.conftest import ROOT
 
 
 @pytest.fixture
@@ -56,20 +62,25 @@ def test_me_names_the_callers_role(dashboard, client, role):
     assert refused.status_code == 401 and refused.headers["www-authenticate"] == "Bearer"
 
 
-def test_the_hazard_map_overlay(dashboard, client):
+def test_an_assessments_hazard_map_overlay(dashboard, client):
+    """The map the assessment was scored on, for whoever may read the assessment."""
+    mission = load_mission(ROOT / "missions" / "center_city_east_short_hop.plan")
+    named = load_map("default")
+    config = AssessmentConfig(period_steps=20, horizon=10, solve_gains=False)
+    assessment = assess_mission(mission, named.maps, named.frame, config=config, map_name="default")
+    record = save_assessment(dashboard.store, assessment, format_plan(mission)).assessment
     headers = bearer(dashboard, "regulator")
-    meta = client.get("/api/v1/maps/default", headers=headers).json()
+    meta = client.get(f"/api/v1/assessments/{record.id}/hazard-map", headers=headers).json()
+    assert meta["name"] == "default"
     (south, west), (north, east) = meta["bounds"]
     assert 39.9 < south < north < 40.0 and -75.2 < west < east < -75.1  # Center City East
     assert len(meta["palette"]) >= 2 and all(c.startswith("#") for c in meta["palette"])
     assert set(meta["layers"]) == {"person", "building"}
     for outcome, layer in meta["layers"].items():
         assert 0 == layer["min"] < layer["max"] <= 1 and "probability" in layer["units"]
-        image = client.get(layer["image"], headers=headers)
-        assert image.headers["content-type"] == "image/png", outcome
-        assert image.content[:8] == b"\x89PNG\r\n\x1a\n"
-    assert client.get("/api/v1/maps/default").status_code == 401
-    unknown = client.get("/api/v1/maps/atlantis", headers=headers)
-    assert unknown.status_code == 404 and "no hazard map" in unknown.json()["detail"]
-    no_layer = client.get("/api/v1/maps/default/rain.png", headers=headers)
-    assert no_layer.status_code == 404 and "no 'rain' layer" in no_layer.json()["detail"]
+        prefix, data = layer["image"].split(",", 1)
+        assert prefix == "data:image/png;base64", outcome
+        assert base64.b64decode(data)[:8] == b"\x89PNG\r\n\x1a\n"
+    assert client.get(f"/api/v1/assessments/{record.id}/hazard-map").status_code == 401
+    missing = client.get("/api/v1/assessments/999/hazard-map", headers=headers)
+    assert missing.status_code == 404

@@ -1,7 +1,7 @@
 // The vehicle and assessment map: Leaflet vector layers in WGS84 on a plain background (no
 // tiles), over the hazard map the service renders (one image per outcome, with a legend).
 
-import { authHeaders, get } from "./api.js";
+import { get } from "./api.js";
 import { h } from "./dom.js";
 
 // Okabe-Ito colours (colour-blind safe), distinct from the hazard palette (cividis).
@@ -28,31 +28,28 @@ export class MissionMap {
     this.element.dataset.mission = "0";
   }
 
-  // The hazard map `name`: one overlay per outcome behind a person / building toggle,
-  // `outcome`'s shown first.
-  async showHazard(name, outcome = "person") {
-    const meta = await get(`maps/${encodeURIComponent(name)}`);
-    const bounds = L.latLngBounds(meta.bounds);
-    const images = await Promise.all(Object.values(meta.layers).map(
-      async (layer) => (await fetchImage(layer.image)).blob()));
+  // The hazard map assessment `assessmentId` was scored on: one overlay per outcome behind a
+  // person / building toggle, `outcome`'s shown first, with a legend.
+  async showHazard(assessmentId, outcome = "person") {
+    const meta = await get(`assessments/${assessmentId}/hazard-map`);
     if (this.removed) return;
+    const bounds = L.latLngBounds(meta.bounds);
     const overlays = {};
-    Object.keys(meta.layers).forEach((outcome, index) => {
-      overlays[outcome] = L.imageOverlay(URL.createObjectURL(images[index]), bounds, {
-        opacity: 0.75, className: "hazard-image", alt: `${outcome} hazard map`,
+    for (const [name, layer] of Object.entries(meta.layers)) {
+      overlays[name] = L.imageOverlay(layer.image, bounds, {
+        opacity: 0.75, className: "hazard-image", alt: `${name} hazard map`,
       });
-    });
+    }
     this.hazardLayers = overlays;
-    const first = meta.layers[outcome] ? outcome : Object.keys(overlays)[0];
-    overlays[first]?.addTo(this.map);
+    (overlays[outcome] || Object.values(overlays)[0])?.addTo(this.map);
     L.control.layers(overlays, {}, { collapsed: false, position: "topright" }).addTo(this.map);
     const legend = L.control({ position: "bottomright" });
-    legend.onAdd = () => legendElement(meta, () => this.shownOutcome());
+    legend.onAdd = () => legendElement(meta, this.shownOutcome());
     legend.addTo(this.map);
     this.map.on("baselayerchange", () => this.element.querySelector(".legend")?.replaceWith(
-      legendElement(meta, () => this.shownOutcome())));
+      legendElement(meta, this.shownOutcome())));
     if (!this.fitted) this.map.fitBounds(bounds);
-    this.element.dataset.hazard = name;
+    this.element.dataset.hazard = meta.name;
   }
 
   shownOutcome() {
@@ -144,21 +141,12 @@ export class MissionMap {
 
   remove() {
     this.removed = true;
-    for (const layer of Object.values(this.hazardLayers)) URL.revokeObjectURL(layer._url);
     this.map.remove();
   }
 }
 
-// The hazard images need the bearer token, which an <img> cannot send: fetch them instead.
-async function fetchImage(path) {
-  const response = await fetch(path, { headers: authHeaders({ Accept: "image/png" }) });
-  if (!response.ok) throw new Error(`${path}: HTTP ${response.status}`);
-  return response;
-}
-
-function legendElement(meta, shownOutcome) {
-  const outcome = shownOutcome() || Object.keys(meta.layers)[0];
-  const layer = meta.layers[outcome];
+function legendElement(meta, outcome) {
+  const layer = meta.layers[outcome] || Object.values(meta.layers)[0];
   const gradient = `linear-gradient(to right, ${meta.palette.join(", ")})`;
   return h("div", { class: "legend", "data-testid": "map-legend" },
     h("div", { class: "legend-title" }, layer.title),

@@ -1,66 +1,64 @@
-"""``/maps``: the named hazard maps as web-map overlays (legend JSON and one PNG per outcome).
+"""``/assessments/{id}/hazard-map``: the hazard map an assessment was scored on, as a web-map
+overlay (bounds, palette, and per outcome its scale and a PNG as a ``data:`` URL).
 
-Only the registry's names are served (never a file path), each loaded once per process.
+Scoped like the assessment itself (another organisation's is 404).  Only the registry's named
+maps are served, each loaded and drawn once per process.
 """
 
 from __future__ import annotations
 
+import base64
 from functools import lru_cache
 
 import anyio
-from fastapi import APIRouter, Response
+from fastapi import APIRouter
 
-from prreach_gcs.api.deps import Reader
+from prreach_gcs.api.deps import Reader, SettingsDep, StoreDep
+from prreach_gcs.api.params import RecordId
 from prreach_gcs.api.problems import ProblemError
-from prreach_gcs.api.schemas import API_PREFIX, HazardMapPublic, MapLayer
+from prreach_gcs.api.schemas import HazardMapPublic, MapLayer
 from prreach_gcs.maps.errors import MapDataError
 from prreach_gcs.maps.overlay import overlay_legend, overlay_png
-from prreach_gcs.maps.registry import MAP_NAMES, NamedMap, load_map
+from prreach_gcs.maps.registry import MAP_NAMES, load_map
+from prreach_gcs.store import Assessment, AssessmentStatus
+from prreach_gcs.store.queries import find
 
-router = APIRouter(prefix="/maps", tags=["maps"])
+router = APIRouter(prefix="/assessments", tags=["assessments"])
 
 
 @lru_cache(maxsize=len(MAP_NAMES))
-def _named(name: str) -> NamedMap:
-    return load_map(name)
-
-
-def _load(name: str) -> NamedMap:
-    if name not in MAP_NAMES:
-        raise ProblemError(404, f"no hazard map {name!r} (maps: {', '.join(MAP_NAMES)})")
-    try:
-        return _named(name)
-    except MapDataError as error:
-        raise ProblemError(404, str(error)) from error
-
-
-@router.get("/{name}", summary="A hazard map's overlay: bounds, palette and layers")
-async def get_map(name: str, caller: Reader) -> HazardMapPublic:
-    named = await anyio.to_thread.run_sync(_load, name)
-    try:
-        legend = overlay_legend(named)
-    except MapDataError as error:
-        raise ProblemError(422, str(error)) from error
-    base = f"{API_PREFIX}/maps/{name}"
+def hazard_map_overlay(name: str) -> HazardMapPublic:
+    """The overlay of the registry's map ``name`` (:class:`MapDataError` when it has none)."""
+    named = load_map(name)
+    legend = overlay_legend(named)
     layers = {
-        outcome: MapLayer(**layer, image=f"{base}/{outcome}.png")
+        outcome: MapLayer(**layer, image=_data_url(overlay_png(named, outcome)))
         for outcome, layer in legend.pop("layers").items()
     }
     return HazardMapPublic(**legend, layers=layers)
 
 
+def _data_url(png: bytes) -> str:
+    return "data:image/png;base64," + base64.b64encode(png).decode("ascii")
+
+
 @router.get(
-    "/{name}/{outcome}.png",
-    summary="One outcome's layer as a PNG",
-    response_class=Response,
-    responses={200: {"content": {"image/png": {}}, "description": "the layer"}},
+    "/{assessment_id}/hazard-map",
+    summary="The hazard map the assessment was scored on, as a web-map overlay",
 )
-async def get_map_image(name: str, outcome: str, caller: Reader) -> Response:
-    named = await anyio.to_thread.run_sync(_load, name)
+async def get_hazard_map(
+    assessment_id: RecordId, caller: Reader, store: StoreDep, settings: SettingsDep
+) -> HazardMapPublic:
+    record = await anyio.to_thread.run_sync(find, store, Assessment, assessment_id, caller.scope)
+    if record.status is not AssessmentStatus.DONE:
+        raise ProblemError(404, f"assessment {assessment_id} is {record.status.value}, not done")
+    # Its document names the map; the API's own default otherwise.
+    name = (record.result or {}).get("map", settings.default_map)
+    if name not in MAP_NAMES:
+        raise ProblemError(
+            404, f"assessment {assessment_id} used map {name!r}, which is not served"
+        )
     try:
-        image = await anyio.to_thread.run_sync(overlay_png, named, outcome)
+        return await anyio.to_thread.run_sync(hazard_map_overlay, name)
     except MapDataError as error:
-        raise ProblemError(404, str(error)) from error
-    return Response(
-        image, media_type="image/png", headers={"Cache-Control": "private, max-age=3600"}
-    )
+        raise ProblemError(404, f"assessment {assessment_id}'s map: {error}") from error

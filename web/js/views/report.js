@@ -71,7 +71,7 @@ async function drawReport(section, assessment) {
       h("div", { class: "card map-card" }, h("h2", {}, "Mission and reach-set footprints"), mapElement)),
     h("div", { class: "card" }, h("h2", {}, "PRR-offline gain sets"), gainTable(assessment)));
   const map = new MissionMap(mapElement);
-  await map.showHazard(result.map || "default", result.assumptions?.primary_outcome);
+  await map.showHazard(assessment.id, result.assumptions?.primary_outcome);
   map.showGeometry(await get(`assessments/${assessment.id}/geometry`));
   map.invalidate();
   return map;

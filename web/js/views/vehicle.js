@@ -61,7 +61,7 @@ export async function renderVehicle(root, { caller, live, params: [id] }) {
     fill(assessmentLink, "Assessment ", h("a", { href: `#/assessments/${latest.id}` }, `#${latest.id}`),
       `: ${detail.verdict}, risk ${probability(detail.risk)} against ${probability(detail.threshold)}`);
     chart.setAssessment(detail.result);
-    hazard ??= map.showHazard(detail.result.map || "default", detail.result.assumptions?.primary_outcome);
+    hazard ??= map.showHazard(latest.id, detail.result.assumptions?.primary_outcome);
     await hazard;
     map.showGeometry(await get(`assessments/${latest.id}/geometry`));
   };
