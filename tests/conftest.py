@@ -1,17 +1,18 @@
 """Fixtures shared by every test folder: simulators on free SITL instances (see
 ``sim.harness``), always stopped, and ground-station links to them; the data sets the map
-tests run on; stores on SQLite always and on the real PostgreSQL server too when one answers
-at the default URL, or always when ``PRREACH_TEST_POSTGRES_URL`` names one (then an unreachable
-server fails the tests); and the rule that a skipped test fails the run.
+tests run on; stores on SQLite and PostgreSQL; and the rule that a skipped test fails the run.
 
 Data sets: the committed fixture ``tests/data`` always, and the full shared data directory
 (``$PRREACH_DATA_DIR``, else ``../shared/data`` beside the repository) in addition where it
 exists. Tests take the ``data`` fixture and run once per data set present; a data set that is
 absent yields no parameter, never a skip.
 
-PostgreSQL: without a server the tests marked ``postgres`` are deselected at collection, with
-the reason printed: they are not run, and not counted as skipped passes. PostgreSQL runs share
-one database, so each test gets its own schema, dropped afterwards.
+Stores: SQLite always; the real PostgreSQL server too when one answers at the
+default URL, or always when ``PRREACH_TEST_POSTGRES_URL`` names one (then an unreachable server
+fails the tests). Without a server the tests marked ``postgres`` are deselected at collection,
+with the reason printed: they are not run, and not counted as skipped passes.
+
+PostgreSQL runs share one database, so each test gets its own schema, dropped afterwards.
 """
 
 from __future__ import annotations

@@ -12,6 +12,7 @@ from fastapi import FastAPI
 from prreach_gcs.api.app import create_app
 from prreach_gcs.api.settings import ApiSettings
 from prreach_gcs.api.web import WEB_DIR
+from prreach_gcs.report.assessment import assessment_png
 from prreach_gcs.service.fleet import GroundFleet
 from prreach_gcs.service.jobs import AssessmentQueue
 from prreach_gcs.service.server import GroundService
@@ -83,13 +84,11 @@ class ApiServer:
             close()
 
 
-def service_api(
-    address: str, store: Store, service: GroundService | None, map_name: str
-) -> ApiServer:
+def service_api(address: str, store: Store, service: GroundService | None) -> ApiServer:
     """The API of ``serve``: over ``store``, with ``service``'s vehicles live when it runs."""
     host, port = parse_address(address)
-    settings = ApiSettings(default_map=map_name, web_dir=WEB_DIR)
+    settings = ApiSettings(web_dir=WEB_DIR)
     fleet = None if service is None else GroundFleet(service)
-    queue = AssessmentQueue(store)
+    queue = AssessmentQueue(store, render_png=assessment_png)
     app = create_app(settings, store=store, fleet=fleet, queue=queue)
     return ApiServer(app, host, port, on_stop=[queue.close])

@@ -16,13 +16,11 @@ from fastapi import FastAPI
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
-from prreach_gcs.maps.registry import project_root
-
 __all__ = ["BUILD_COMMAND", "WEB_DIR", "dashboard_ready", "mount_dashboard"]
 
 log = logging.getLogger(__name__)
 
-WEB_DIR = project_root() / "web"
+WEB_DIR = Path(__file__).resolve().parents[2] / "web"  # the top-level folder, beside the package
 BUILD_COMMAND = "npm ci --prefix web"
 SERVED_DIRS = ("css", "js", "vendor")
 SERVED_FILES = ("favicon.svg",)

@@ -25,6 +25,7 @@ from prreach_gcs.api.server import ApiServer
 from prreach_gcs.api.settings import ApiSettings
 from prreach_gcs.api.web import BUILD_COMMAND, WEB_DIR, dashboard_ready
 from prreach_gcs.maps import load_map
+from prreach_gcs.report.assessment import assessment_png
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.fleet import GroundFleet
 from prreach_gcs.service.hazards import HazardConfig
@@ -110,7 +111,7 @@ def dashboard_on(store: Store, fleet=None, queue=None) -> Iterator[Dashboard]:
 def dashboard(tmp_path) -> Iterator[Dashboard]:
     """The dashboard over an empty database, no vehicle link, one assessment worker."""
     store = create_store(f"sqlite:///{tmp_path / 'web.db'}")
-    queue = AssessmentQueue(store)
+    queue = AssessmentQueue(store, render_png=assessment_png)
     try:
         with dashboard_on(store, queue=queue) as running:
             yield running
@@ -151,7 +152,7 @@ def flight(tmp_path_factory) -> Iterator[Flight]:
         service = GroundService(
             [f"udpin:127.0.0.1:{sim.ports['gcs_client']}"], store=store,
             hazard_map=load_map("default"), config=config, sysid=SERVICE_SYSID,
-            operator=ORGANISATION,
+            operator=ORGANISATION, render_png=assessment_png,
         ).start()  # fmt: skip
         operator = MavlinkEndpoint(
             sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]), sysid=250,

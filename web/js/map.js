@@ -13,7 +13,8 @@ const TRACK_POINTS = 5000;
 export class MissionMap {
   constructor(element) {
     this.element = element;
-    this.map = L.map(element, { attributionControl: false, zoomSnap: 0.25 });
+    // No zoom animation: a view left mid-animation would have Leaflet finish it on a removed map.
+    this.map = L.map(element, { attributionControl: false, zoomSnap: 0.25, zoomAnimation: false });
     this.map.setView([39.9469, -75.1524], 15);
     this.hazardLayers = {};
     this.mission = L.featureGroup().addTo(this.map);

@@ -1,7 +1,7 @@
 """A hazard map as a web-map overlay: one PNG per outcome over its WGS84 bounds, and a legend.
 
 The image is north up and east right, one pixel per grid cell (polygon maps are rasterised
-with :func:`prreach_gcs.maps.plot.raster`), coloured with matplotlib's ``cividis`` (readable
+with :func:`prreach_gcs.report.maps.raster`), coloured with matplotlib's ``cividis`` (readable
 with every common colour-vision deficiency); cells where ``lambda = 0`` are transparent.
 Over the few kilometres of a map the local frame's axis-aligned extent maps to a WGS84
 rectangle within a metre, so the corners are its bounds.
@@ -18,8 +18,8 @@ from matplotlib.colors import to_hex
 from matplotlib.image import imsave
 
 from prreach_gcs.maps.errors import MapDataError
-from prreach_gcs.maps.plot import raster
 from prreach_gcs.maps.registry import NamedMap
+from prreach_gcs.report.maps import raster
 
 __all__ = ["PALETTE", "overlay_legend", "overlay_png"]
 
