@@ -14,6 +14,7 @@ import argparse
 import json
 import platform
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -23,8 +24,10 @@ from tqdm import tqdm
 from prreach_gcs.domain import HAZARD_CAUSES as CAUSES
 from prreach_gcs.domain import OUTCOMES, Cause
 from prreach_gcs.engine.dynamics import WindModel
-from prreach_gcs.engine.optimize import _Objective, _parametrisation, solve_prr
-from prreach_gcs.engine.problem import build_case, footprint_bounds, position_box, state_set
+from prreach_gcs.engine.evaluation import Claim
+from prreach_gcs.engine.optimize import _Objective, _parametrisation
+from prreach_gcs.engine.pipeline import shared_fit_domain
+from prreach_gcs.engine.problem import build_case, position_box, state_set
 from prreach_gcs.engine.reach import footprints, reach_operators
 from prreach_gcs.engine.risk import step_risk
 from prreach_gcs.engine.zonotope import Zonotope
@@ -42,50 +45,60 @@ def setup(horizon: int = 25):
     cases = {
         c: build_case(c, position_box(START, HALF_WIDTH), TARGET, horizon=horizon) for c in CAUSES
     }
-    domain = footprint_bounds(list(cases.values()))
+    domain = shared_fit_domain(list(cases.values()))
     surrogates = {o: fit_cached(paper.maps[o], degree=3, domain=domain)[0] for o in OUTCOMES}
-    return cases, surrogates
+    return cases, surrogates, paper.maps
 
 
-def online_solves(cases, surrogates, n: int, rng: np.random.Generator) -> dict:
-    """``n`` online solves per cause x outcome from random initial states and onset steps."""
+def online_solves(cases, surrogates, maps, n: int, rng: np.random.Generator, budget_s: float):
+    """``n`` online solves per cause x outcome from random initial states and onset steps,
+    through the pipeline as the service runs it: from and close to the cause's offline set
+    (which is also the fallback they must not be worse than), on an anytime budget.  Times are
+    the pipeline's whole (thresholds, rounds, exact checks)."""
     out = {}
     for cause, case in cases.items():
         for outcome, surrogate in surrogates.items():
-            times, verified = [], 0
+            offline = case.solve(maps[outcome], surrogate=surrogate)
+            around = replace(case, K_reference=offline.K)
+            times, claims = [], {claim.value: 0 for claim in Claim}
             for _ in tqdm(range(n), desc=f"online {cause.value}/{outcome}", leave=False):
                 x0 = case.conops.initial_set.sample(1, rng)[0]
                 onset = int(rng.integers(0, case.conops.horizon))
                 state = case.nominal_state_at(x0, onset)
                 current = state_set(state, ONLINE_POSITION_HALF_WIDTH)
-                solution = case.solve_online(surrogate, onset, current)
+                solution = around.from_step(onset, current).solve(
+                    maps[outcome], surrogate=surrogate, K_current=offline.K,
+                    time_budget_s=budget_s,
+                )  # fmt: skip
                 times.append(solution.solve_time_s)
-                verified += solution.verified
-            out[f"{cause.value}/{outcome}"] = {**stats(times), "verified": verified}
+                claims[solution.claim.value] += 1
+            out[f"{cause.value}/{outcome}"] = {
+                **stats(times),
+                "verified": claims[Claim.MEETS_THRESHOLDS.value],
+                "claims": claims,
+                "offline_claim": offline.claim.value,
+            }
     return out
 
 
-def paper_style_baseline(cases, surrogates, n: int) -> dict:
-    """The paper's approach: D-form (144 unknowns), SLSQP with finite-difference gradients."""
-    case, surrogate = cases[Cause.ROTOR], surrogates["person"]
-    thresholds = case.thresholds(surrogate)
+def paper_style_baseline(cases, surrogates, maps, n: int) -> dict:
+    """The paper's approach: D-form (144 unknowns), SLSQP with finite-difference gradients on
+    the surrogate, against ours (K-form, exact gradients); one pipeline round each."""
+    case, surrogate, hazard_map = cases[Cause.ROTOR], surrogates["person"], maps["person"]
     times = []
     for _ in range(n):
         t = time.perf_counter()
-        solve_prr(
-            case.model,
-            case.conops,
-            surrogate,
-            thresholds,
-            case.K_lqr,
-            form="paper",
-            gradients="finite-difference",
-        )
+        case.solve(
+            hazard_map, surrogate=surrogate, optimise_on="surrogate", max_rounds=1,
+            form="paper", gradients="finite-difference",
+        )  # fmt: skip
         times.append(time.perf_counter() - t)
     ours = []
     for _ in range(max(n, 5)):
         ours.append(
-            solve_prr(case.model, case.conops, surrogate, thresholds, case.K_lqr).solve_time_s
+            case.solve(
+                hazard_map, surrogate=surrogate, optimise_on="surrogate", max_rounds=1
+            ).solve_time_s
         )
     return {
         "paper_style": stats(times),
@@ -118,27 +131,26 @@ def risk_evaluations(cases, surrogates, seconds: float = 2.0) -> dict:
     return out
 
 
-def scaling(rng: np.random.Generator, repeats: int) -> dict:
+def scaling(rng: np.random.Generator, repeats: int, horizons: tuple[int, ...]) -> dict:
     """Offline solve time against horizon (wind: generators grow with it) and against X0's
     generator count."""
     horizons = {}
-    for horizon in (25, 100, 400):
-        cases, surrogates = setup(horizon)
+    for horizon in horizons:
+        cases, surrogates, maps = setup(horizon)
         case, surrogate = cases[Cause.WIND], surrogates["person"]
-        times = [case.solve_offline(surrogate).solve_time_s for _ in range(repeats)]
+        times = [
+            case.solve(maps["person"], surrogate=surrogate).solve_time_s for _ in range(repeats)
+        ]
         horizons[str(horizon)] = {**stats(times), "footprint_generators": 2 + 6 * horizon}
     generators = {}
-    cases, surrogates = setup(25)
+    cases, surrogates, maps = setup(25)
     case, surrogate = cases[Cause.ROTOR], surrogates["person"]
     for g in (2, 8, 32):
         base = case.conops.initial_set
         extra = 0.3 * rng.normal(size=(12, g - 2)) * (np.arange(12) < 2)[:, None]
-        X0 = Zonotope(base.center, np.hstack([base.generators, extra]))
-        conops = case.conops.remaining(0, X0)
-        thresholds = case.thresholds(surrogate)[: conops.horizon]
+        wider = case.from_step(0, Zonotope(base.center, np.hstack([base.generators, extra])))
         times = [
-            solve_prr(case.model, conops, surrogate, thresholds, case.K_lqr).solve_time_s
-            for _ in range(repeats)
+            wider.solve(maps["person"], surrogate=surrogate).solve_time_s for _ in range(repeats)
         ]
         generators[str(g)] = stats(times)
     return {"horizon_wind": horizons, "initial_set_generators_rotor": generators}
@@ -148,10 +160,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--solves", type=int, default=100, help="online solves per cause x outcome")
     parser.add_argument("--quick", action="store_true", help="few repeats, for a smoke run")
+    parser.add_argument(
+        "--budget", type=float, default=0.4, help="online solves' anytime budget (s)"
+    )
     parser.add_argument("--out", default="bench/results/engine.json")
     args = parser.parse_args()
     rng = np.random.default_rng(2026)
-    cases, surrogates = setup()
+    cases, surrogates, maps = setup()
     repeats = 2 if args.quick else 3
     results = {
         "machine": {
@@ -164,10 +179,11 @@ def main() -> None:
             "period_steps": cases[Cause.ROTOR].conops.period_steps,
             "wind_model": WindModel().__dict__,
         },
-        "online": online_solves(cases, surrogates, args.solves, rng),
-        "baseline": paper_style_baseline(cases, surrogates, 1 if args.quick else 3),
+        "online_budget_s": args.budget,
+        "online": online_solves(cases, surrogates, maps, args.solves, rng, args.budget),
+        "baseline": paper_style_baseline(cases, surrogates, maps, 1 if args.quick else 3),
         "risk_evaluations": risk_evaluations(cases, surrogates, 0.5 if args.quick else 2.0),
-        "scaling": scaling(rng, repeats),
+        "scaling": scaling(rng, repeats, (25, 100) if args.quick else (25, 100, 400)),
     }
     print_table(results)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
@@ -176,14 +192,19 @@ def main() -> None:
 
 
 def print_table(results: dict) -> None:
-    print("\nOnline PRR solves (paper CONOPS, T = 25, random x0 in X0 and onset step)")
     print(
-        f"{'cause/outcome':<18}{'n':>5}{'median ms':>11}{'p95 ms':>9}{'max ms':>9}{'verified':>10}"
+        "\nOnline PRR solves (paper CONOPS, T = 25, random x0 in X0 and onset step; from the "
+        f"offline set, budget {results['online_budget_s']} s; claims on the exact map)"
+    )
+    print(
+        f"{'cause/outcome':<18}{'n':>5}{'median ms':>11}{'p95 ms':>9}{'max ms':>9}"
+        f"{'meets':>7}{'improves':>10}{'none':>6}"
     )
     for key, s in results["online"].items():
+        c = s["claims"]
         print(
             f"{key:<18}{s['n']:>5}{s['median_ms']:>11.1f}{s['p95_ms']:>9.1f}{s['max_ms']:>9.1f}"
-            f"{s['verified']:>10}"
+            f"{c['meets_thresholds']:>7}{c['improves_on_current']:>10}{c['none']:>6}"
         )
     b = results["baseline"]
     print(
