@@ -209,9 +209,23 @@ def _print_summary(assessment: MissionAssessment, out: TextIO) -> None:
             f"({gain_set['solve_time_s'] * 1e3:.0f} ms; {gain_set['message']})",
             file=out,
         )
+    _print_contributors(document["contributors"], out)
     print(
         f"success probability {document['success_probability']:.6f}, risk "
         f"{document['risk']:.3e} vs threshold {document['threshold']:.3e} "
         f"({gains} gains): {document['verdict'].upper()}",
         file=out,
     )
+
+
+def _print_contributors(contributors: dict, out: TextIO) -> None:
+    """Where the risk comes from: shares by cause and outcome, then the top parts."""
+    split = ", ".join(
+        f"{name} {share:.1%}"
+        for group in ("causes", "outcomes")
+        for name, share in contributors[group].items()
+    )
+    print(f"where the risk comes from ({split}):", file=out)
+    for kind in ("legs", "windows", "areas"):
+        for entry in contributors[kind][:3]:
+            print(f"  {entry['share']:6.1%} {entry['risk']:.2e}  {entry['label']}", file=out)

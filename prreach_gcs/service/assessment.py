@@ -49,6 +49,7 @@ from prreach_gcs.engine.surrogate import fit_surrogate
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.mission import Mission, mission_legs
 from prreach_gcs.mission.legs import Leg
+from prreach_gcs.service.contributors import TOP_COUNT, Contributors, risk_contributors
 from prreach_gcs.service.windows import DT_S, Window, mission_windows
 from prreach_gcs.store import RiskRow, Verdict
 
@@ -146,6 +147,22 @@ class MissionAssessment:
     gain_sets: list[OfflineGainSet] = field(default_factory=list)
     # For plots: footprint polygons (world x, y) mid-window and at each window's end, per cause.
     reach_polygons: dict[Cause, list[np.ndarray]] = field(default_factory=dict, repr=False)
+    # For contributors: the mission's windows and, per cause and outcome, each window's exact
+    # step values p_k with the scored gains; the frame the legs are in.
+    mission_windows: list[Window] = field(default_factory=list, repr=False)
+    exposure: dict[Cause, dict[str, list[np.ndarray]]] = field(default_factory=dict, repr=False)
+    frame: LocalFrame | None = field(default=None, repr=False)
+
+    def contributors(self, top: int = TOP_COUNT) -> Contributors:
+        """The legs, windows and map areas that carry most of the scored risk."""
+        return risk_contributors(
+            self.legs,
+            self.mission_windows,
+            self.exposure,
+            self.config.step_crash_probability,
+            frame=self.frame,
+            top=top,
+        )
 
     def cause_success(self, gains: str, cause: Cause) -> float:
         """``rho_c``: the leg risks of every outcome combined (the paper's sum over theta)."""
@@ -224,6 +241,7 @@ class MissionAssessment:
             },
             "legs": [self._leg_dict(leg) for leg in self.legs],
             "gain_sets": [gain_set.to_dict() for gain_set in self.gain_sets],
+            "contributors": self.contributors().to_dict(),
         }
 
     def _leg_dict(self, leg: Leg) -> dict[str, Any]:
@@ -277,8 +295,10 @@ def assess_mission(
     gain_sets = []
     polygons: dict[Cause, list[np.ndarray]] = {}
     calm = CauseCase(Cause.NONE, legs, config, nominal)
+    scored: dict[Cause, dict[str, list[np.ndarray]]] = {}
     for cause, case in cases.items():
         exposure = {o: case.exposure(K_nom, m) for o, m in maps.items()}
+        scored[cause] = exposure
         leg_risks["nominal"][cause] = {o: case.leg_risks(e) for o, e in exposure.items()}
         polygons[cause] = case.polygons(K_nom)
         if config.solve_gains:
@@ -286,10 +306,12 @@ def assess_mission(
                 _offline_gains(case, calm, K_nom, maps[o], o, exposure[o], config) for o in maps
             ]
     if config.solve_gains:
-        leg_risks["prr"] = {
-            cause: _prr_leg_risks(case, maps, gain_sets, leg_risks["nominal"][cause])
-            for cause, case in cases.items()
-        }
+        leg_risks["prr"] = {}
+        for cause, case in cases.items():
+            K = _flown_gains(case, gain_sets)
+            if K is not None:
+                scored[cause] = {o: case.exposure(K, m) for o, m in maps.items()}
+            leg_risks["prr"][cause] = {o: case.leg_risks(e) for o, e in scored[cause].items()}
     return MissionAssessment(
         config=config,
         mission_sha256=mission.digest(),
@@ -299,6 +321,9 @@ def assess_mission(
         leg_risks=leg_risks,
         gain_sets=gain_sets,
         reach_polygons=polygons,
+        mission_windows=next(iter(cases.values())).windows if cases else [],
+        exposure=scored,
+        frame=frame,
     )
 
 
@@ -432,21 +457,13 @@ def fit_domain(prints: Sequence[Footprints], margin: float) -> Bounds:
     return (low[0] - pad, high[0] + pad, low[1] - pad, high[1] + pad)
 
 
-def _prr_leg_risks(
-    case: CauseCase,
-    maps: Mapping[str, HazardMap],
-    gain_sets: Sequence[OfflineGainSet],
-    nominal: dict[str, np.ndarray],
-) -> dict[str, np.ndarray]:
-    """Leg risks with the primary outcome's verified gain set, or the nominal ones."""
-    chosen = next(
+def _flown_gains(case: CauseCase, gain_sets: Sequence[OfflineGainSet]) -> np.ndarray | None:
+    """The primary outcome's verified gain set for the cause, or None (nominal gains fly)."""
+    return next(
         (
-            g
+            g.K
             for g in gain_sets
             if g.cause is case.cause and g.outcome == case.config.primary_outcome and g.verified
         ),
         None,
     )
-    if chosen is None:
-        return nominal
-    return {o: case.leg_risks(case.exposure(chosen.K, m)) for o, m in maps.items()}

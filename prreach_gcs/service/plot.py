@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
-from matplotlib.patches import Polygon
+from matplotlib.patches import Polygon, Rectangle
 
 from prreach_gcs.engine.hazard import Bounds, HazardMap
 from prreach_gcs.maps.plot import draw_map, to_plot_xy
@@ -45,6 +45,7 @@ def plot_assessment(
                     label=f"reach sets: {cause.value}" if index == 0 else None,
                 )
             )
+    _mark_hot_spots(ax, assessment)
     route = np.array(
         [leg.start_ned_m[:2] for leg in assessment.legs] + [assessment.legs[-1].end_ned_m[:2]]
     )
@@ -69,3 +70,23 @@ def _view(assessment: MissionAssessment, hazard_map: HazardMap) -> Bounds:
     low, high = points.min(axis=0), points.max(axis=0)
     pad = max(50.0, 0.15 * float((high - low).max()))
     return (low[0] - pad, high[0] + pad, low[1] - pad, high[1] + pad)
+
+
+def _mark_hot_spots(ax, assessment: MissionAssessment) -> None:
+    """Outline the map squares that carry the most risk, labelled with their share."""
+    for area in assessment.contributors().areas:
+        north, east = area.detail["center_ned_m"]
+        half = area.detail["size_m"] / 2
+        # Plot axes are (east, north): see maps.plot.to_plot_xy.
+        ax.add_patch(
+            Rectangle(
+                (east - half, north - half),
+                2 * half,
+                2 * half,
+                fill=False,
+                edgecolor="red",
+                linewidth=1.5,
+                label="hot spots (share of risk)" if area.index == 0 else None,
+            )
+        )
+        ax.annotate(f"{area.share:.0%}", (east + half, north + half), color="red", fontsize="small")
