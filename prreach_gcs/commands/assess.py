@@ -17,8 +17,11 @@ from prreach_gcs.engine.dynamics import PAPER_WIND
 from prreach_gcs.engine.errors import EngineError
 from prreach_gcs.maps.errors import MapDataError
 from prreach_gcs.maps.registry import NamedMap, load_map
-from prreach_gcs.mission import DEFAULT_CRUISE_SPEED_M_S, MissionError, load_mission
+from prreach_gcs.mission import DEFAULT_CRUISE_SPEED_M_S, Mission, MissionError, load_mission
+from prreach_gcs.mission.plan import write_plan
+from prreach_gcs.planning import SuggestSettings
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
+from prreach_gcs.service.suggestion import suggest_mission
 from prreach_gcs.store import Verdict
 
 EXIT_ACCEPT, EXIT_REJECT, EXIT_ERROR = 0, 1, 2
@@ -92,6 +95,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--no-gains", action="store_true", help="skip the PRR-offline gain solves (assessment only)"
     )
+    parser.add_argument(
+        "--suggest",
+        metavar="OUT.plan",
+        help="search a lower-risk route that keeps take-off, landing and fixed waypoints "
+        "(docs/planning.md) and write the best variant as a QGroundControl .plan",
+    )
+    parser.add_argument(
+        "--corridor",
+        type=float,
+        metavar="M",
+        default=SuggestSettings().corridor_m,
+        help="how far (m) a suggested route may leave the original one "
+        f"(default {SuggestSettings().corridor_m:g})",
+    )
     parser.add_argument("--json", metavar="OUT", help="write the full assessment ('-' = stdout)")
     parser.add_argument("--plot", metavar="OUT.png", help="plot map, mission and reach sets")
     parser.add_argument(
@@ -121,9 +138,45 @@ def run(args: argparse.Namespace) -> int:
     except (MissionError, MapDataError, EngineError, ValueError, OSError) as error:
         print(f"prreach-gcs assess: error: {error}", file=sys.stderr)
         return EXIT_ERROR
-    _print_summary(assessment, sys.stderr if args.json == "-" else sys.stdout)
+    out = sys.stderr if args.json == "-" else sys.stdout
+    _print_summary(assessment, out)
     _write_outputs(assessment, named, args)
+    if args.suggest:
+        try:
+            _suggest(mission, assessment, named, config, args, out)
+        except (MissionError, EngineError, ValueError, OSError) as error:
+            print(f"prreach-gcs assess: error: --suggest: {error}", file=sys.stderr)
+            return EXIT_ERROR
     return EXIT_ACCEPT if assessment.verdict is Verdict.ACCEPT else EXIT_REJECT
+
+
+def _suggest(
+    mission: Mission,
+    before: MissionAssessment,
+    named: NamedMap,
+    config: AssessmentConfig,
+    args: argparse.Namespace,
+    out: TextIO,
+) -> None:
+    """Search, write the best variant, and print its full assessment beside the original's."""
+    settings = SuggestSettings(corridor_m=args.corridor)
+    frame = named.frame
+    if frame is None:  # _geo_map refuses these already
+        raise ValueError(f"map {named.name!r} has no geographic frame")
+    suggestion = suggest_mission(mission, named.maps, frame, config, settings=settings)
+    write_plan(suggestion.best.mission, args.suggest)
+    after = assess_mission(
+        suggestion.best.mission, named.maps, frame, config=config, map_name=named.name
+    )
+    print(f"suggestion ({args.suggest}, {len(suggestion.best.mission.items)} items):", file=out)
+    _print_contributors(after.to_dict()["contributors"], out)
+    print(
+        f"suggested route: risk {before.risk:.3e} -> {after.risk:.3e} "
+        f"({after.verdict.value.upper()} vs {config.threshold:.1e}), "
+        f"{suggestion.extra_distance_m:+.0f} m, {suggestion.extra_time_s:+.0f} s; "
+        f"{suggestion.note()}",
+        file=out,
+    )
 
 
 def _geo_map(spec: str) -> NamedMap:

@@ -96,6 +96,9 @@ class MissionItem:
     longitude_deg: float = 0.0
     altitude_m: float = 0.0
     autocontinue: bool = True
+    # Planning metadata, not flown: route suggestions never move a fixed waypoint.  The
+    # vehicle never sees it, so it is not part of :meth:`Mission.digest`.
+    fixed: bool = False
 
     @property
     def has_position(self) -> bool:

@@ -5,6 +5,12 @@ rejected with the item and its type named, because expanding them needs QGroundC
 camera and pattern logic.  QGroundControl writes NaN parameters as ``null``; we do the same.
 Multirotor plans fly at ``hoverSpeed`` (QGroundControl's convention), others at
 ``cruiseSpeed``.
+
+A ``SimpleItem`` with ``"prreachFixed": true`` is a waypoint that route suggestions
+(:mod:`prreach_gcs.planning`) must not move (a delivery point, a photo position).
+QGroundControl checks the keys it knows and ignores others (as it does for the
+``AMSLAltAboveTerrain`` family it writes itself), so a marked file still opens there; it drops
+the mark when it saves the file again.
 """
 
 from __future__ import annotations
@@ -24,7 +30,9 @@ from prreach_gcs.mission.model import (
     read_text,
 )
 
-__all__ = ["format_plan", "parse_plan", "read_plan", "write_plan"]
+__all__ = ["FIXED_KEY", "format_plan", "parse_plan", "read_plan", "write_plan"]
+
+FIXED_KEY = "prreachFixed"
 
 PLAN_FILE_VERSION = 1
 MISSION_VERSION = 2
@@ -69,20 +77,7 @@ def parse_plan(text: str, *, source: str = "<plan>") -> Mission:
 
 def format_plan(mission: Mission) -> str:
     """The mission as ``.plan`` JSON that QGroundControl opens (PX4 quadrotor)."""
-    items = [
-        {
-            "autoContinue": item.autocontinue,
-            "command": int(item.command),
-            "doJumpId": index + 1,
-            "frame": int(item.frame),
-            "params": [
-                _json_number(value)
-                for value in (*item.params, item.latitude_deg, item.longitude_deg, item.altitude_m)
-            ],
-            "type": "SimpleItem",
-        }
-        for index, item in enumerate(mission.items)
-    ]
+    items = [_format_item(index, item) for index, item in enumerate(mission.items)]
     home = mission.home
     document = {
         "fileType": "Plan",
@@ -106,6 +101,21 @@ def format_plan(mission: Mission) -> str:
 def write_plan(mission: Mission, path: str | Path) -> None:
     """Write :func:`format_plan` to ``path``."""
     Path(path).write_text(format_plan(mission), encoding="utf-8")
+
+
+def _format_item(index: int, item: MissionItem) -> dict[str, Any]:
+    numbers = (*item.params, item.latitude_deg, item.longitude_deg, item.altitude_m)
+    entry: dict[str, Any] = {
+        "autoContinue": item.autocontinue,
+        "command": int(item.command),
+        "doJumpId": index + 1,
+        "frame": int(item.frame),
+        "params": [_json_number(value) for value in numbers],
+        "type": "SimpleItem",
+    }
+    if item.fixed:
+        entry[FIXED_KEY] = True
+    return entry
 
 
 def _json_number(value: float) -> float | None:
@@ -196,6 +206,9 @@ class _Reader:
         autocontinue = raw.get("autoContinue", True)
         if not isinstance(autocontinue, bool):
             self.fail("expected true or false", item=index, field="autoContinue")
+        fixed = raw.get(FIXED_KEY, False)
+        if not isinstance(fixed, bool):
+            self.fail("expected true or false", item=index, field=FIXED_KEY)
         frame = self.integer(self.key(raw, "frame", item=index), "frame", index)
         check_coordinates(
             self.source, index, frame, values[4], values[5], fields=("params[4]", "params[5]")
@@ -208,6 +221,7 @@ class _Reader:
             longitude_deg=values[5],
             altitude_m=values[6],
             autocontinue=autocontinue,
+            fixed=fixed,
         )
 
     def integer(self, value: Any, field: str, index: int) -> int:
