@@ -1,0 +1,150 @@
+"""What to do when a hazard appears in flight: the vehicle's options ranked by risk-to-go.
+
+Four options, each flown with the gains the vehicle has now (the new set once verified) under
+the cause that appeared, scored exactly as the assessment scores a mission (windows from the
+position uncertainty, every step weighted by the chance of losing control in it), summed over
+outcomes:
+
+* ``continue``: the rest of the mission;
+* ``return_to_launch``: PX4's RTL: to home at the current altitude, then straight down;
+* ``land_now``: straight down where the vehicle is;
+* ``divert``: to the lowest-risk landing spot within ``reach_m`` (the spot whose straight
+  flight and descent cost least on the planner's hazard lattice,
+  :class:`prreach_gcs.planning.HazardField`), then down.
+
+The ranking is advice to the operator, recorded as a ``contingencies`` event; the operator
+commands the chosen one (RTL, land or reposition through the link's command functions).  The
+vehicle keeps its own failsafes whatever is chosen.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from enum import StrEnum
+from itertools import pairwise
+from typing import Any
+
+import numpy as np
+
+from prreach_gcs.engine.dynamics import Cause
+from prreach_gcs.engine.hazard import HazardMap
+from prreach_gcs.mission.legs import Leg
+from prreach_gcs.planning import HazardField, route_cost
+from prreach_gcs.service.assessment import AssessmentConfig, CauseCase
+
+__all__ = ["Action", "Contingency", "rank_contingencies", "straight_legs"]
+
+DIVERT_REACH_M = 400.0  # how far a diversion may go (about 80 s at 5 m/s)
+DIVERT_SPACING_M = 20.0  # lattice spacing of the landing-spot search
+
+
+class Action(StrEnum):
+    CONTINUE = "continue"
+    RETURN_TO_LAUNCH = "return_to_launch"
+    LAND_NOW = "land_now"
+    DIVERT = "divert"
+
+
+@dataclass(frozen=True)
+class Contingency:
+    action: Action
+    risk_to_go: float
+    duration_s: float
+    target_ned_m: np.ndarray  # where the vehicle ends up (on the ground, or the mission's end)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"action": self.action.value, "risk_to_go": self.risk_to_go,
+                "duration_s": self.duration_s,
+                "target_ned_m": [float(v) for v in self.target_ned_m]}  # fmt: skip
+
+
+def straight_legs(points: np.ndarray, speed_m_s: float) -> list[Leg]:
+    """Constant-velocity legs through ``points`` ``(n, 3)`` NED, starting at time 0."""
+    legs: list[Leg] = []
+    time_s = 0.0
+    for start, end in pairwise(points):
+        length = float(np.linalg.norm(end - start))
+        if length < 1e-3:
+            continue
+        duration = length / speed_m_s
+        legs.append(Leg(len(legs), -1, 0, start.copy(), end.copy(),
+                        (end - start) / duration, duration, time_s))  # fmt: skip
+        time_s += duration
+    return legs
+
+
+def rank_contingencies(
+    *,
+    cause: Cause,
+    K: np.ndarray,
+    position_ned_m: np.ndarray,
+    home_ned_m: np.ndarray,
+    remaining: CauseCase,
+    time_s: float,
+    maps: Mapping[str, HazardMap],
+    config: AssessmentConfig,
+    speed_m_s: float,
+    reach_m: float = DIVERT_REACH_M,
+) -> list[Contingency]:
+    """The four options, lowest risk-to-go first (``remaining``: the mission's windows under
+    ``cause``, scored from ``time_s``)."""
+    here = np.asarray(position_ned_m, dtype=float)
+    ground = float(home_ned_m[2])
+    end = remaining.windows[-1].conops.reference_xy[-1] if remaining.windows else here[:2]
+    options = [
+        Contingency(
+            Action.CONTINUE,
+            _combined(lambda m: remaining.risk_to_go(K, m, time_s), maps),
+            max(0.0, _end_time(remaining) - time_s),
+            np.array([end[0], end[1], ground]),
+        )
+    ]
+    spot = _landing_spot(here, ground, maps, config, reach_m)
+    plans = {
+        Action.RETURN_TO_LAUNCH: [here, np.array([*home_ned_m[:2], here[2]]), home_ned_m],
+        Action.LAND_NOW: [here, np.array([here[0], here[1], ground])],
+        Action.DIVERT: [here, np.array([*spot, here[2]]), np.array([*spot, ground])],
+    }
+    for action, points in plans.items():
+        legs = straight_legs(np.array(points, dtype=float), speed_m_s)
+        if not legs:  # already there
+            options.append(Contingency(action, 0.0, 0.0, np.asarray(points[-1])))
+            continue
+        case = CauseCase(cause, legs, config)
+        risk = _combined(lambda m, case=case: case.risk_to_go(K, m, 0.0), maps)
+        duration = sum(leg.duration_s for leg in legs)
+        options.append(Contingency(action, risk, duration, np.asarray(points[-1])))
+    return sorted(options, key=lambda c: (c.risk_to_go, c.duration_s))
+
+
+def _combined(risk_of: Callable[[HazardMap], float], maps: Mapping[str, HazardMap]) -> float:
+    """``1 - prod over outcomes (1 - risk)``."""
+    return 1.0 - float(np.prod([1.0 - risk_of(m) for m in maps.values()]))
+
+
+def _end_time(case: CauseCase) -> float:
+    last = case.windows[-1] if case.windows else None
+    return 0.0 if last is None else last.start_time_s + last.duration_s
+
+
+def _landing_spot(
+    here: np.ndarray,
+    ground_down_m: float,
+    maps: Mapping[str, HazardMap],
+    config: AssessmentConfig,
+    reach_m: float,
+) -> np.ndarray:
+    """The spot within ``reach_m`` whose straight flight there and descent cost least."""
+    x, y = float(here[0]), float(here[1])
+    bounds = (x - reach_m, x + reach_m, y - reach_m, y + reach_m)
+    field = HazardField.over(maps, bounds, DIVERT_SPACING_M, config.position_uncertainty_m)
+    gx, gy = np.meshgrid(field.x, field.y, indexing="ij")
+    spots = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    spots = spots[np.linalg.norm(spots - here[:2], axis=1) <= reach_m]
+    descent_m = max(0.0, ground_down_m - float(here[2]))  # NED: down grows downwards
+    costs = [
+        route_cost(field, np.array([here[:2], spot]), 0.0) + descent_m * float(field.at(spot)[0])
+        for spot in spots
+    ]
+    return spots[int(np.argmin(costs))]

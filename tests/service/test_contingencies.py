@@ -1,0 +1,72 @@
+"""Contingency ranking: each option scored like a mission, lowest risk-to-go first."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prreach_gcs.engine.dynamics import Cause, discrete_model, lqr_gain
+from prreach_gcs.engine.hazard import GridMap
+from prreach_gcs.service.assessment import AssessmentConfig, CauseCase
+from prreach_gcs.service.contingencies import Action, rank_contingencies, straight_legs
+
+CONFIG = AssessmentConfig(period_steps=20, horizon=10, solve_gains=False,
+                          loss_of_control_per_h=36.0)  # fmt: skip
+SPEED = 5.0
+HERE = np.array([0.0, 0.0, -120.0])  # 120 m above a hot block
+HOME = np.array([-300.0, 0.0, 0.0])
+COLD = np.array([0.0, 100.0])  # an empty lot 100 m east
+
+
+def _map() -> GridMap:
+    """lambda 0.9 within 40 m of the vehicle, 0 within 30 m of COLD, 0.3 elsewhere."""
+    centres = np.arange(-600.0, 1200.0, 5.0) + 2.5
+    north, east = np.meshgrid(centres, centres, indexing="ij")
+    values = np.full(north.shape, 0.3)
+    values[np.hypot(north, east) < 40] = 0.9
+    values[np.hypot(north - COLD[0], east - COLD[1]) < 30] = 0.0
+    return GridMap((-600.0, 1200.0, -600.0, 1200.0), values.T)
+
+
+@pytest.fixture(scope="module")
+def ranking():
+    maps = {"person": _map()}
+    K = lqr_gain(discrete_model(Cause.ROTOR))
+    mission_rest = straight_legs(np.array([HERE, [1000.0, 0.0, -120.0]]), SPEED)
+    remaining = CauseCase(Cause.ROTOR, mission_rest, CONFIG)
+    options = rank_contingencies(
+        cause=Cause.ROTOR, K=K, position_ned_m=HERE, home_ned_m=HOME, remaining=remaining,
+        time_s=0.0, maps=maps, config=CONFIG, speed_m_s=SPEED,
+    )  # fmt: skip
+    return options, remaining, K, maps
+
+
+def test_the_options_are_ranked_by_risk_to_go(ranking):
+    options, *_ = ranking
+    assert [o.action for o in options] == [
+        Action.DIVERT, Action.LAND_NOW, Action.RETURN_TO_LAUNCH, Action.CONTINUE,
+    ]  # fmt: skip
+    risks = [o.risk_to_go for o in options]
+    assert risks == sorted(risks) and risks[0] > 0
+    # leaving the hot block for the lot halves the risk of coming straight down in it
+    assert options[1].risk_to_go > 1.5 * options[0].risk_to_go
+
+
+def test_divert_lands_on_the_empty_lot(ranking):
+    divert = next(o for o in ranking[0] if o.action is Action.DIVERT)
+    assert np.linalg.norm(divert.target_ned_m[:2] - COLD) <= 30.0
+    assert divert.target_ned_m[2] == HOME[2]  # on the ground
+    path_m = np.linalg.norm(divert.target_ned_m[:2]) + 120.0  # across, then down
+    assert divert.duration_s == pytest.approx(path_m / SPEED)
+
+
+def test_continue_is_the_missions_own_risk_to_go(ranking):
+    options, remaining, K, maps = ranking
+    carry_on = next(o for o in options if o.action is Action.CONTINUE)
+    assert carry_on.risk_to_go == pytest.approx(remaining.risk_to_go(K, maps["person"], 0.0))
+    assert carry_on.duration_s == pytest.approx(1000.0 / SPEED)
+    land = next(o for o in options if o.action is Action.LAND_NOW)
+    # straight down over lambda 0.9: 1 - (1 - q 0.9)^steps, steps = 120 m / 5 m/s / 0.2 s
+    q = CONFIG.step_crash_probability
+    assert land.risk_to_go == pytest.approx(1 - (1 - q * 0.9) ** 120, rel=0.02)
+    assert land.to_dict()["action"] == "land_now"
