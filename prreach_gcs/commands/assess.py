@@ -170,11 +170,12 @@ def _suggest(
     )
     print(f"suggestion ({args.suggest}, {len(suggestion.best.mission.items)} items):", file=out)
     _print_contributors(after.to_dict()["contributors"], out)
+    print(f"  search (nominal gains): {suggestion.note()}", file=out)
     print(
         f"suggested route: risk {before.risk:.3e} -> {after.risk:.3e} "
-        f"({after.verdict.value.upper()} vs {config.threshold:.1e}), "
-        f"{suggestion.extra_distance_m:+.0f} m, {suggestion.extra_time_s:+.0f} s; "
-        f"{suggestion.note()}",
+        f"({after.scored_gains} gains), {suggestion.extra_distance_m:+.0f} m, "
+        f"{suggestion.extra_time_s:+.0f} s: {after.verdict.value.upper()} "
+        f"vs threshold {config.threshold:.3e}",
         file=out,
     )
 

@@ -29,12 +29,15 @@ from scipy.interpolate import RegularGridInterpolator
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from prreach_gcs.engine.hazard import HazardMap
+from prreach_gcs.engine.hazard import GridMap, HazardMap
 
-__all__ = ["HazardField", "RouteError", "lowest_risk_route", "route_cost"]
+__all__ = ["HazardField", "RouteError", "lowest_risk_route", "route_cost", "square_means"]
 
 # Lattice moves: the 8 king moves and the 8 knight moves (undirected: half of each).
 MOVES = np.array([(1, 0), (0, 1), (1, 1), (1, -1), (2, 1), (1, 2), (2, -1), (1, -2)])
+
+
+MIN_PRICE = 1e-9  # per metre, so that among routes of equal hazard the shorter one wins
 
 
 class RouteError(ValueError):
@@ -62,12 +65,10 @@ class HazardField:
         x = np.arange(xmin, xmax + spacing_m, spacing_m)
         y = np.arange(ymin, ymax + spacing_m, spacing_m)
         gx, gy = np.meshgrid(x, y, indexing="ij")
-        h = footprint_half_m
-        corners = np.array([(-h, -h), (h, -h), (h, h), (-h, h)])  # counter-clockwise
-        squares = np.stack([gx, gy], axis=-1)[..., None, :] + corners
-        area = (2 * h) ** 2
-        values = sum(m.integrate_polygons(squares) for m in maps.values()) / area
-        return cls(x, y, np.asarray(values, dtype=float))
+        centres = np.stack([gx, gy], axis=-1)
+        values = sum(square_means(m, centres, footprint_half_m) for m in maps.values())
+        # A summed-area table cancels large numbers: clear the rounding below zero.
+        return cls(x, y, np.maximum(np.asarray(values, dtype=float), 0.0))
 
     @cached_property
     def _interpolate(self) -> RegularGridInterpolator:
@@ -77,6 +78,34 @@ class HazardField:
 
     def at(self, points: np.ndarray) -> np.ndarray:
         return self._interpolate(np.asarray(points, dtype=float))
+
+
+def square_means(hazard_map: HazardMap, centres: np.ndarray, half_m: float) -> np.ndarray:
+    """Exact mean of the map over the axis-aligned square of half-width ``half_m`` at each
+    of ``centres`` ``(..., 2)``.
+
+    On a grid the integral from the grid's corner, ``F(x, y)``, is bilinear inside every cell,
+    so interpolating it linearly between the cell corners is exact and a square's integral is
+    ``F(x1, y1) - F(x0, y1) - F(x1, y0) + F(x0, y0)`` (a summed-area table); other maps clip.
+    """
+    area = (2 * half_m) ** 2
+    if not isinstance(hazard_map, GridMap):
+        h = half_m
+        corners = np.array([(-h, -h), (h, -h), (h, h), (-h, h)])  # counter-clockwise
+        return hazard_map.integrate_polygons(centres[..., None, :] + corners) / area
+    xe, ye = hazard_map.x_edges, hazard_map.y_edges
+    cells = hazard_map.values.T * np.diff(xe)[:, None] * np.diff(ye)[None, :]  # (nx, ny)
+    table = np.zeros((len(xe), len(ye)))
+    table[1:, 1:] = cells.cumsum(axis=0).cumsum(axis=1)
+    F = RegularGridInterpolator((xe, ye), table)
+
+    def at(dx: float, dy: float) -> np.ndarray:
+        x = np.clip(centres[..., 0] + dx, xe[0], xe[-1])  # lambda is zero off the grid
+        y = np.clip(centres[..., 1] + dy, ye[0], ye[-1])
+        return F(np.stack([x, y], axis=-1))
+
+    h = half_m
+    return (at(h, h) - at(-h, h) - at(h, -h) + at(-h, -h)) / area
 
 
 def route_cost(field: HazardField, route: np.ndarray, length_price: float) -> float:
@@ -125,7 +154,9 @@ def lowest_risk_route(
         la, lb = node_values[a], node_values[b]
         rows.append(a)
         cols.append(b)
-        weights.append(length * ((la + 4 * mid + lb) / 6 + length_price) + 1e-12)
+        # Edges must weigh more than nothing: csgraph drops zero ones.
+        hazard = np.maximum((la + 4 * mid + lb) / 6, 0.0)
+        weights.append(length * (hazard + length_price + MIN_PRICE))
     graph = coo_matrix(
         (np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
         shape=(len(nodes), len(nodes)),

@@ -19,8 +19,8 @@ vehicle keeps its own failsafes whatever is chosen.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, replace
 from enum import StrEnum
 from itertools import pairwise
 from typing import Any
@@ -29,11 +29,19 @@ import numpy as np
 
 from prreach_gcs.engine.dynamics import Cause
 from prreach_gcs.engine.hazard import HazardMap
+from prreach_gcs.mission import DEFAULT_CRUISE_SPEED_M_S
 from prreach_gcs.mission.legs import Leg
 from prreach_gcs.planning import HazardField, route_cost
 from prreach_gcs.service.assessment import AssessmentConfig, CauseCase
+from prreach_gcs.service.online import OnlinePlanner
 
-__all__ = ["Action", "Contingency", "rank_contingencies", "straight_legs"]
+__all__ = [
+    "Action",
+    "Contingency",
+    "planner_contingencies",
+    "rank_contingencies",
+    "straight_legs",
+]
 
 DIVERT_REACH_M = 400.0  # how far a diversion may go (about 80 s at 5 m/s)
 DIVERT_SPACING_M = 20.0  # lattice spacing of the landing-spot search
@@ -80,26 +88,17 @@ def rank_contingencies(
     K: np.ndarray,
     position_ned_m: np.ndarray,
     home_ned_m: np.ndarray,
-    remaining: CauseCase,
-    time_s: float,
+    carry_on: Contingency,
     maps: Mapping[str, HazardMap],
     config: AssessmentConfig,
     speed_m_s: float,
     reach_m: float = DIVERT_REACH_M,
 ) -> list[Contingency]:
-    """The four options, lowest risk-to-go first (``remaining``: the mission's windows under
-    ``cause``, scored from ``time_s``)."""
+    """The four options, lowest risk-to-go first; ``carry_on`` is the ``continue`` option,
+    scored by the caller on the mission's own windows (as :func:`planner_contingencies`)."""
     here = np.asarray(position_ned_m, dtype=float)
     ground = float(home_ned_m[2])
-    end = remaining.windows[-1].conops.reference_xy[-1] if remaining.windows else here[:2]
-    options = [
-        Contingency(
-            Action.CONTINUE,
-            _combined(lambda m: remaining.risk_to_go(K, m, time_s), maps),
-            max(0.0, _end_time(remaining) - time_s),
-            np.array([end[0], end[1], ground]),
-        )
-    ]
+    options = [carry_on]
     spot = _landing_spot(here, ground, maps, config, reach_m)
     plans = {
         Action.RETURN_TO_LAUNCH: [here, np.array([*home_ned_m[:2], here[2]]), home_ned_m],
@@ -112,20 +111,51 @@ def rank_contingencies(
             options.append(Contingency(action, 0.0, 0.0, np.asarray(points[-1])))
             continue
         case = CauseCase(cause, legs, config)
-        risk = _combined(lambda m, case=case: case.risk_to_go(K, m, 0.0), maps)
+        risk = _combined(case.risk_to_go(K, m, 0.0) for m in maps.values())
         duration = sum(leg.duration_s for leg in legs)
         options.append(Contingency(action, risk, duration, np.asarray(points[-1])))
     return sorted(options, key=lambda c: (c.risk_to_go, c.duration_s))
 
 
-def _combined(risk_of: Callable[[HazardMap], float], maps: Mapping[str, HazardMap]) -> float:
+def planner_contingencies(
+    planner: OnlinePlanner,
+    cause: Cause,
+    K: np.ndarray,
+    time_s: float,
+    wind_ned_m_s: tuple[float, float] | None = None,
+) -> list[Contingency]:
+    """The ranking for a vehicle ``time_s`` into its mission, flying ``K`` under ``cause``."""
+    config = planner.config
+    if cause is Cause.WIND and wind_ned_m_s is not None:
+        config = replace(config, wind_m_s=(float(wind_ned_m_s[0]), float(wind_ned_m_s[1])))
+    rest = [
+        planner.risk_to_go(cause, K, time_s=time_s, wind_ned_m_s=wind_ned_m_s, outcome=outcome)
+        for outcome in planner.maps
+    ]
+    carry_on = Contingency(
+        Action.CONTINUE,
+        _combined(rest),
+        max(0.0, planner.end_time_s - time_s),
+        planner.legs[-1].end_ned_m,
+    )
+    leg = next(
+        (g for g in planner.legs if time_s < g.start_time_s + g.duration_s), planner.legs[-1]
+    )
+    return rank_contingencies(
+        cause=cause,
+        K=K,
+        position_ned_m=planner.reference_at(time_s),
+        home_ned_m=planner.legs[0].start_ned_m,
+        carry_on=carry_on,
+        maps=planner.maps,
+        config=config,
+        speed_m_s=leg.speed_m_s or DEFAULT_CRUISE_SPEED_M_S,
+    )
+
+
+def _combined(risks: Iterable[float]) -> float:
     """``1 - prod over outcomes (1 - risk)``."""
-    return 1.0 - float(np.prod([1.0 - risk_of(m) for m in maps.values()]))
-
-
-def _end_time(case: CauseCase) -> float:
-    last = case.windows[-1] if case.windows else None
-    return 0.0 if last is None else last.start_time_s + last.duration_s
+    return 1.0 - float(np.prod([1.0 - r for r in risks]))
 
 
 def _landing_spot(

@@ -28,6 +28,7 @@ import numpy as np
 
 from prreach_gcs.engine.dynamics import Cause
 from prreach_gcs.engine.risk import total_risk
+from prreach_gcs.service.contingencies import Contingency
 from prreach_gcs.service.hazards import HazardChange
 from prreach_gcs.service.online import OnlinePlanner, OnlineSolution
 from prreach_gcs.store import EventKind, GainOrigin, GainStatus, Store
@@ -71,6 +72,12 @@ class ResponseOutcome:
     latency_s: float | None  # detection to verified, on the monotonic clock
 
 
+# (cause, gains flown, mission time, measured wind) -> options, lowest risk-to-go first
+Contingencies = Callable[
+    [Cause, np.ndarray, float, "tuple[float, float] | None"], list[Contingency]
+]
+
+
 class HazardResponder:
     """Answers hazard causes of one vehicle; see the module docstring."""
 
@@ -88,6 +95,7 @@ class HazardResponder:
         deadline_s: float = 0.15,
         upload_attempts: int = 3,
         reporter: Executor | None = None,
+        contingencies: Contingencies | None = None,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         if upload_attempts < 1:
@@ -100,6 +108,8 @@ class HazardResponder:
         # Rest-of-flight reports take up to seconds on a long mission: on their own thread, so
         # they never hold the response thread or a solver worker (None: inline, for tests).
         self.reporter = reporter
+        # After each risk-to-go report: the vehicle's options ranked (None: not ranked).
+        self.contingencies = contingencies
         # What the vehicle flies: its own LQR until a set of ours is verified on it.
         self.active_K: np.ndarray = planner.K_nom
         # Uploads from the response thread and from late solves must never interleave: two
@@ -322,6 +332,17 @@ class HazardResponder:
             return
         self._event(EventKind.RISK_TO_GO, detected_s, cause=cause.value,
                     mission_time_s=state.mission_time_s, before=before, after=after)  # fmt: skip
+        if self.contingencies is None:
+            return
+        try:
+            options = self.contingencies(cause, gains[1], state.mission_time_s,
+                                         state.wind_ned_m_s)  # fmt: skip
+        except Exception as error:  # advice must not undo a verified response either
+            self._event(EventKind.FAILED, detected_s, stage="contingencies", error=repr(error))
+            return
+        self._event(EventKind.CONTINGENCIES, detected_s, cause=cause.value,
+                    mission_time_s=state.mission_time_s, best=options[0].action.value,
+                    ranking=[option.to_dict() for option in options])  # fmt: skip
 
     def _event(
         self,

@@ -11,6 +11,7 @@ mission id, so an edit that keeps the item count is caught by the poll).
 
 from __future__ import annotations
 
+import functools
 import itertools
 import logging
 import threading
@@ -39,6 +40,7 @@ from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.mission import Home, Mission, MissionError, format_plan
 from prreach_gcs.service.arm import arm_decision
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
+from prreach_gcs.service.contingencies import planner_contingencies
 from prreach_gcs.service.convert import mission_from_link_items
 from prreach_gcs.service.hazards import HazardChange, HazardConfig, HazardDetector
 from prreach_gcs.service.online import OnlinePlanner
@@ -358,6 +360,7 @@ class VehicleSession:
             flight_id=self.flight_id,
             deadline_s=self.config.response_deadline_s,
             reporter=self._report,
+            contingencies=functools.partial(planner_contingencies, planner),
             clock=self.clock,
         )
 

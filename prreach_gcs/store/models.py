@@ -85,6 +85,7 @@ class EventKind(StrEnum):
     VERIFIED = "verified"
     REFUSED = "refused"
     RISK_TO_GO = "risk_to_go"  # the rest of the flight's risk with the old and the new gains
+    CONTINGENCIES = "contingencies"  # continue / RTL / land / divert ranked by risk-to-go
     FAILED = "failed"
 
 

@@ -17,6 +17,7 @@ from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.mission import Command, Home, Mission, MissionItem, load_mission, mission_legs
 from prreach_gcs.mission.plan import FIXED_KEY, format_plan, parse_plan
 from prreach_gcs.planning import SuggestSettings, is_movable, mission_gaps
+from prreach_gcs.planning.route import square_means
 from prreach_gcs.service.assessment import AssessmentConfig, assess_mission
 from prreach_gcs.service.suggestion import suggest_mission
 
@@ -145,3 +146,13 @@ def test_a_mark_that_is_not_a_boolean_is_refused():
     document["mission"]["items"][1][FIXED_KEY] = "yes"
     with pytest.raises(ValueError, match=rf"item 1.*{FIXED_KEY}.*true or false"):
         parse_plan(json.dumps(document), source="bad.plan")
+
+
+def testsquare_means_on_a_grid_equal_the_exact_clipped_integrals():
+    rng = np.random.default_rng(3)
+    grid = GridMap((-50.0, 70.0, -30.0, 40.0), rng.random((7, 12)))
+    centres = rng.uniform(-70, 90, size=(40, 2))  # some squares hang off the grid
+    h = 6.5
+    squares = centres[:, None, :] + np.array([(-h, -h), (h, -h), (h, h), (-h, h)])
+    clipped = np.array([grid.integrate_polygon(s) for s in squares]) / (2 * h) ** 2
+    np.testing.assert_allclose(square_means(grid, centres, h), clipped, atol=1e-12)

@@ -7,8 +7,17 @@ import pytest
 
 from prreach_gcs.engine.dynamics import Cause, discrete_model, lqr_gain
 from prreach_gcs.engine.hazard import GridMap
+from prreach_gcs.geodesy import LocalFrame
+from prreach_gcs.mission import Command, Home, Mission, MissionItem
 from prreach_gcs.service.assessment import AssessmentConfig, CauseCase
-from prreach_gcs.service.contingencies import Action, rank_contingencies, straight_legs
+from prreach_gcs.service.contingencies import (
+    Action,
+    Contingency,
+    planner_contingencies,
+    rank_contingencies,
+    straight_legs,
+)
+from prreach_gcs.service.online import OnlinePlanner
 
 CONFIG = AssessmentConfig(period_steps=20, horizon=10, solve_gains=False,
                           loss_of_control_per_h=36.0)  # fmt: skip
@@ -34,9 +43,11 @@ def ranking():
     K = lqr_gain(discrete_model(Cause.ROTOR))
     mission_rest = straight_legs(np.array([HERE, [1000.0, 0.0, -120.0]]), SPEED)
     remaining = CauseCase(Cause.ROTOR, mission_rest, CONFIG)
+    rest = remaining.risk_to_go(K, maps["person"], 0.0)
+    carry_on = Contingency(Action.CONTINUE, rest, 1000.0 / SPEED, mission_rest[-1].end_ned_m)
     options = rank_contingencies(
-        cause=Cause.ROTOR, K=K, position_ned_m=HERE, home_ned_m=HOME, remaining=remaining,
-        time_s=0.0, maps=maps, config=CONFIG, speed_m_s=SPEED,
+        cause=Cause.ROTOR, K=K, position_ned_m=HERE, home_ned_m=HOME, carry_on=carry_on,
+        maps=maps, config=CONFIG, speed_m_s=SPEED,
     )  # fmt: skip
     return options, remaining, K, maps
 
@@ -60,13 +71,35 @@ def test_divert_lands_on_the_empty_lot(ranking):
     assert divert.duration_s == pytest.approx(path_m / SPEED)
 
 
-def test_continue_is_the_missions_own_risk_to_go(ranking):
-    options, remaining, K, maps = ranking
-    carry_on = next(o for o in options if o.action is Action.CONTINUE)
-    assert carry_on.risk_to_go == pytest.approx(remaining.risk_to_go(K, maps["person"], 0.0))
-    assert carry_on.duration_s == pytest.approx(1000.0 / SPEED)
-    land = next(o for o in options if o.action is Action.LAND_NOW)
+def test_land_now_is_the_closed_form_descent(ranking):
+    land = next(o for o in ranking[0] if o.action is Action.LAND_NOW)
     # straight down over lambda 0.9: 1 - (1 - q 0.9)^steps, steps = 120 m / 5 m/s / 0.2 s
     q = CONFIG.step_crash_probability
     assert land.risk_to_go == pytest.approx(1 - (1 - q * 0.9) ** 120, rel=0.02)
     assert land.to_dict()["action"] == "land_now"
+
+
+def test_a_planner_ranks_the_rest_of_its_mission():
+    frame = LocalFrame(39.9469, -75.1524, 0.0)
+
+    def item(north: float, command: int) -> MissionItem:
+        lat, lon, _ = frame.to_wgs84(north, 0.0)
+        return MissionItem(command, latitude_deg=float(lat), longitude_deg=float(lon),
+                           altitude_m=120.0)  # fmt: skip
+
+    mission = Mission(Home(frame.lat_deg, frame.lon_deg, 0.0),
+                      (item(0, Command.NAV_TAKEOFF), item(1000, Command.NAV_WAYPOINT),
+                       item(1000, Command.NAV_LAND)), SPEED)  # fmt: skip
+    maps = {"person": _map()}
+    planner = OnlinePlanner(mission, maps, frame, config=CONFIG)
+    K = planner.K_lqr[Cause.SENSOR]
+    time_s = 30.0  # 6 s of climb, then 24 s north
+    options = planner_contingencies(planner, Cause.SENSOR, K, time_s)
+    assert sorted(o.action for o in options) == sorted(Action)
+    assert [o.risk_to_go for o in options] == sorted(o.risk_to_go for o in options)
+    carry_on = next(o for o in options if o.action is Action.CONTINUE)
+    expected = planner.risk_to_go(Cause.SENSOR, K, time_s=time_s)
+    assert carry_on.risk_to_go == pytest.approx(expected, rel=1e-12)
+    assert carry_on.duration_s == pytest.approx(planner.end_time_s - time_s)
+    rtl = next(o for o in options if o.action is Action.RETURN_TO_LAUNCH)
+    np.testing.assert_allclose(rtl.target_ned_m, planner.legs[0].start_ned_m, atol=1e-6)
