@@ -20,11 +20,12 @@ from pathlib import Path
 from prreach_gcs.commands.serve import format_event
 from prreach_gcs.link import CommandClient, LinkError, MavlinkEndpoint, MissionClient, ParamClient
 from prreach_gcs.link.commands import wait_for
-from prreach_gcs.maps.registry import load_map, project_root
-from prreach_gcs.mission import MissionError, load_mission
-from prreach_gcs.service.assessment import AssessmentConfig
+from prreach_gcs.maps.registry import NamedMap, load_map, project_root
+from prreach_gcs.mission import Mission, MissionError, load_mission
+from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment
 from prreach_gcs.service.convert import link_items_from_mission
 from prreach_gcs.service.server import SWITCH_INTERVAL_S, GroundService
+from prreach_gcs.service.suggestion import suggest_mission
 from prreach_gcs.service.vehicle import ServiceConfig, VehicleSession
 from prreach_gcs.store import Event, EventKind, Store, create_store
 from sim.harness import poll_until, running_sim
@@ -133,6 +134,8 @@ def _fly(args, mission, sim, service: GroundService, operator: MavlinkEndpoint) 
     if not session.assessed.wait(120.0):
         raise TimeoutError("no assessment within 120 s")
     print(f"assessment: {session.assessment.verdict.value}, risk {session.assessment.risk:.3g}")
+    _print_where(session.assessment)
+    _print_suggestion(mission, session.assessment, service.map)
     ack = CommandClient(operator, vehicle, timeout_s=6.0, retries=1).long(ARM, 1.0)
     if not ack.accepted:
         print(f"arming denied by the service (MAV_RESULT {ack.result}); the mission is not flown")
@@ -149,6 +152,26 @@ def _fly(args, mission, sim, service: GroundService, operator: MavlinkEndpoint) 
     _inject(args.hazard, params, commands, on=False)
     _finish(operator, commands)
     return 0
+
+
+def _print_where(assessment: MissionAssessment) -> None:
+    """Each cause's risk and the hot spot that carries most of it."""
+    document = assessment.to_dict()
+    causes = document["causes"][assessment.scored_gains]
+    print("  risk per cause: " + ", ".join(
+        f"{cause} {1 - entry['success_probability']:.3g}" for cause, entry in causes.items()
+    ))  # fmt: skip
+    areas = document["contributors"]["areas"]
+    if areas:
+        print(f"  top hot spot: {areas[0]['label']}, {areas[0]['share']:.1%} of the risk")
+
+
+def _print_suggestion(mission: Mission, assessment: MissionAssessment, named: NamedMap) -> None:
+    """What the pre-flight route search would change (the demo still flies the original)."""
+    if named.frame is None:
+        return
+    suggestion = suggest_mission(mission, named.maps, named.frame, assessment.config)
+    print(f"  lower-risk route (assess --suggest): {suggestion.note()}")
 
 
 def _inject(hazard: str, params: ParamClient, commands: CommandClient, *, on: bool) -> None:
@@ -224,6 +247,11 @@ def _print_response(events: list[Event]) -> None:
             change = f" ({(after - before) / before:+.2%})" if before > 0 else ""
             print(f"  risk-to-go for the rest of the flight: {before:.4g} with the gains flown "
                   f"before -> {after:.4g} with the new ones{change}")  # fmt: skip
+        elif event.kind is EventKind.CONTINGENCIES:
+            print("  contingencies (lowest risk-to-go first): " + ", ".join(
+                f"{o['action']} {o['risk_to_go']:.3g} ({o['duration_s']:.0f} s)"
+                for o in event.details["ranking"]
+            ))  # fmt: skip
         elif event.kind in (EventKind.VERIFIED, EventKind.REFUSED, EventKind.FAILED):
             shown = json.dumps({k: event.details.get(k) for k in ("origin", "gain_id", "message")})
             print(f"  {event.kind.value:<15} +{latency_ms:6.0f} ms {shown}")

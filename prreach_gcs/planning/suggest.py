@@ -7,7 +7,8 @@ them the hazard is unknown, not zero).  New waypoints take altitudes interpolate
 route between the gap's ends, within the mission's own altitude range.  One variant is built
 per length price (how much a metre of detour weighs against risk); each is scored by the
 caller's full assessment, and the best is kept: the shortest variant within the threshold,
-else the lowest-risk one.
+else the lowest-risk one (and then a corridor twice as wide is tried once, to say what it
+would buy).
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ class SuggestSettings:
     # buy risk with long detours, high ones keep the route short.
     length_prices: tuple[float, ...] = (0.02, 0.1, 0.3)
     tolerance: float = 0.02  # a smoothing shortcut may cost this much more than the lattice
+    wider_factor: float = 2.0  # when nothing meets the threshold, also try a corridor this wider
 
     def __post_init__(self) -> None:
         if not (self.corridor_m > 0 and self.spacing_m > 0 and self.length_prices):
@@ -73,6 +75,11 @@ class Suggestion:
     candidates: tuple[Candidate, ...]
     threshold: float
     settings: SuggestSettings
+    wider: Candidate | None = None  # the best price in a wider corridor, when none meets it
+
+    @property
+    def wider_corridor_m(self) -> float:
+        return self.settings.wider_factor * self.settings.corridor_m
 
     @property
     def accepted(self) -> bool:
@@ -91,11 +98,19 @@ class Suggestion:
         cost = f"{self.extra_distance_m:+.0f} m, {self.extra_time_s:+.0f} s"
         if self.accepted:
             return f"{change} ({cost}): within the threshold {self.threshold:.1e}"
-        return (
+        note = (
             f"{change} ({cost}): no variant within {self.settings.corridor_m:.0f} m of the route "
             f"meets the threshold {self.threshold:.1e}; the best is "
             f"{self.best.risk / self.threshold:.2f} x the threshold"
         )
+        if self.wider is not None:
+            verdict = "within" if self.wider.risk <= self.threshold else "still above"
+            note += (
+                f"; a {self.wider_corridor_m:.0f} m corridor would reach "
+                f"{self.wider.risk:.3e} ({verdict} it, "
+                f"{self.wider.distance_m - self.original.distance_m:+.0f} m)"
+            )
+        return note
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -106,6 +121,9 @@ class Suggestion:
             "original": self.original.to_dict(),
             "best": self.best.to_dict(),
             "candidates": [c.to_dict() for c in self.candidates],
+            "wider_corridor": None
+            if self.wider is None
+            else {"corridor_m": self.wider_corridor_m, **self.wider.to_dict()},
             "extra_distance_m": self.extra_distance_m,
             "extra_time_s": self.extra_time_s,
             "note": self.note(),
@@ -125,37 +143,73 @@ def suggest_route(
     """Search lower-risk variants of ``mission``; ``assess`` returns a mission's full risk.
 
     ``footprint_half_m`` is the half-width of the footprint the route's hazard is averaged
-    over (the assessment's position uncertainty).
+    over (the assessment's position uncertainty).  When no variant meets the threshold, one
+    more is searched in a corridor ``wider_factor`` times as wide, to tell the operator what
+    a wider corridor would buy (it is reported, never written).
     """
     settings = settings or SuggestSettings()
     original = _candidate(math.nan, mission, frame, assess)
     gaps = [g for g in mission_gaps(mission, frame) if g.length_m > 2 * settings.spacing_m]
     if not gaps:
         return Suggestion(original, original, (), threshold, settings)
-    inside = _map_interior(maps, footprint_half_m)
-    corridors = [
-        shapely.LineString(g.route_xy).buffer(settings.corridor_m).intersection(inside)
-        for g in gaps
+    search = _Search(mission, maps, frame, gaps, footprint_half_m, settings)
+    candidates = [
+        _candidate(price, search.variant(settings.corridor_m, price), frame, assess)
+        for price in settings.length_prices
     ]
-    fields = [
-        HazardField.over(maps, _box(c), settings.spacing_m, footprint_half_m) for c in corridors
-    ]
-    length = sum(g.length_m for g in gaps)
-    mean_hazard = sum(route_cost(f, g.route_xy, 0.0) for f, g in zip(fields, gaps, strict=True))
-    mean_hazard /= length
-    candidates = []
-    for price in settings.length_prices:
+    best = _best(original, candidates, threshold)
+    wider = None
+    if best.risk > threshold and settings.wider_factor > 1 and not math.isnan(best.length_price):
+        corridor_m = settings.wider_factor * settings.corridor_m
+        wider = _candidate(best.length_price, search.variant(corridor_m, best.length_price),
+                           frame, assess)  # fmt: skip
+    return Suggestion(original, best, tuple(candidates), threshold, settings, wider)
+
+
+class _Search:
+    """The gaps' lattices per corridor width, and the variant built for a length price."""
+
+    def __init__(
+        self,
+        mission: Mission,
+        maps: Mapping[str, HazardMap],
+        frame: LocalFrame,
+        gaps: Sequence[Gap],
+        footprint_half_m: float,
+        settings: SuggestSettings,
+    ) -> None:
+        self.mission, self.maps, self.frame, self.gaps = mission, maps, frame, gaps
+        self.half_m, self.settings = footprint_half_m, settings
+        self.inside = _map_interior(maps, footprint_half_m)
+        self._lattices: dict[float, list[tuple[shapely.Geometry, HazardField]]] = {}
+        self.mean_hazard = 0.0
+
+    def lattices(self, corridor_m: float) -> list[tuple[shapely.Geometry, HazardField]]:
+        if corridor_m not in self._lattices:
+            corridors = [
+                shapely.LineString(g.route_xy).buffer(corridor_m).intersection(self.inside)
+                for g in self.gaps
+            ]
+            self._lattices[corridor_m] = [
+                (c, HazardField.over(self.maps, _box(c), self.settings.spacing_m, self.half_m))
+                for c in corridors
+            ]
+            if not self.mean_hazard:  # lambda_ref: the original route's mean hazard
+                cost = sum(route_cost(f, g.route_xy, 0.0) for (_, f), g in
+                           zip(self._lattices[corridor_m], self.gaps, strict=True))  # fmt: skip
+                self.mean_hazard = cost / sum(g.length_m for g in self.gaps)
+        return self._lattices[corridor_m]
+
+    def variant(self, corridor_m: float, price: float) -> Mission:
+        lattices = self.lattices(corridor_m)
         routes = [
             lowest_risk_route(
-                f, g.route_xy[0], g.route_xy[-1], c, length_price=price * mean_hazard,
-                tolerance=settings.tolerance,
+                field, g.route_xy[0], g.route_xy[-1], corridor,
+                length_price=price * self.mean_hazard, tolerance=self.settings.tolerance,
             )
-            for f, g, c in zip(fields, gaps, corridors, strict=True)
+            for (corridor, field), g in zip(lattices, self.gaps, strict=True)
         ]  # fmt: skip
-        variant = _with_routes(mission, frame, gaps, routes)
-        candidates.append(_candidate(price, variant, frame, assess))
-    return Suggestion(original, _best(original, candidates, threshold), tuple(candidates),
-                      threshold, settings)  # fmt: skip
+        return _with_routes(self.mission, self.frame, self.gaps, routes)
 
 
 def _best(original: Candidate, candidates: Sequence[Candidate], threshold: float) -> Candidate:

@@ -120,6 +120,10 @@ def test_a_narrow_corridor_cannot_reach_the_gap_and_says_how_close_it_came():
     assert not narrow.accepted
     ratio = f"{narrow.best.risk / CONFIG.threshold:.2f} x the threshold"
     assert ratio in narrow.note() and "no variant within 50 m" in narrow.note()
+    # ... and what twice the corridor would buy: the 100 m one reaches the gap's edge
+    assert narrow.wider is not None and narrow.wider.risk < narrow.best.risk
+    assert "a 100 m corridor would reach" in narrow.note()
+    assert narrow.to_dict()["wider_corridor"]["corridor_m"] == 100.0
 
 
 def test_the_suggestion_is_a_plan_that_reads_back(suggestion):
