@@ -38,6 +38,7 @@ from prreach_gcs.service.online import OnlinePlanner
 __all__ = [
     "Action",
     "Contingency",
+    "contingency_command",
     "planner_contingencies",
     "rank_contingencies",
     "straight_legs",
@@ -45,6 +46,12 @@ __all__ = [
 
 DIVERT_REACH_M = 400.0  # how far a diversion may go (about 80 s at 5 m/s)
 DIVERT_SPACING_M = 20.0  # lattice spacing of the landing-spot search
+
+
+# MAVLink commands an operator's choice becomes (PX4 semantics).
+DO_SET_MODE, NAV_RETURN_TO_LAUNCH, NAV_LAND, DO_REPOSITION = 176, 20, 21, 192
+PX4_CUSTOM_MODE_ENABLED, PX4_AUTO, PX4_AUTO_MISSION = 1, 4, 4
+REPOSITION_CHANGE_MODE = 1  # MAV_DO_REPOSITION_FLAGS_CHANGE_MODE: switch to hold there
 
 
 class Action(StrEnum):
@@ -65,6 +72,28 @@ class Contingency:
         return {"action": self.action.value, "risk_to_go": self.risk_to_go,
                 "duration_s": self.duration_s,
                 "target_ned_m": [float(v) for v in self.target_ned_m]}  # fmt: skip
+
+
+def contingency_command(
+    action: Action, target_wgs84: tuple[float, float, float] | None = None
+) -> tuple[int, tuple[float, ...]]:
+    """The ``COMMAND_LONG`` (id, params) that starts ``action`` on a PX4 vehicle.
+
+    ``continue`` resumes the mission (PX4 AUTO.MISSION), ``return_to_launch`` and ``land_now``
+    are PX4's RTL and LAND (here), ``divert`` repositions to ``target_wgs84`` (latitude,
+    longitude, altitude AMSL) and holds there for the operator to land.
+    """
+    nan = float("nan")
+    if action is Action.CONTINUE:
+        return DO_SET_MODE, (PX4_CUSTOM_MODE_ENABLED, PX4_AUTO, PX4_AUTO_MISSION)
+    if action is Action.RETURN_TO_LAUNCH:
+        return NAV_RETURN_TO_LAUNCH, ()
+    if action is Action.LAND_NOW:
+        return NAV_LAND, (0.0, 0.0, 0.0, nan, nan, nan, nan)
+    if target_wgs84 is None:
+        raise ValueError("divert needs a target position")
+    lat, lon, alt = target_wgs84
+    return DO_REPOSITION, (-1.0, REPOSITION_CHANGE_MODE, 0.0, nan, lat, lon, alt)
 
 
 def straight_legs(points: np.ndarray, speed_m_s: float) -> list[Leg]:

@@ -26,6 +26,7 @@ import numpy as np
 from prreach_gcs.engine.dynamics import N_STATES, Cause
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.link import (
+    CommandAck,
     CommandClient,
     LinkError,
     LinkRouter,
@@ -40,7 +41,7 @@ from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.mission import Home, Mission, MissionError, format_plan
 from prreach_gcs.service.arm import arm_decision
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
-from prreach_gcs.service.contingencies import planner_contingencies
+from prreach_gcs.service.contingencies import Action, contingency_command, planner_contingencies
 from prreach_gcs.service.convert import mission_from_link_items
 from prreach_gcs.service.hazards import HazardChange, HazardConfig, HazardDetector
 from prreach_gcs.service.online import OnlinePlanner
@@ -405,6 +406,37 @@ class VehicleSession:
             time_s = planner.locate(position)
             error[:3] = position - planner.reference_at(time_s)
         return VehicleState(time_s, error, wind)
+
+    # -- operator commands ----------------------------------------------------------------
+    def command_contingency(self, action: Action) -> CommandAck:
+        """Command ``action`` now (an operator's choice from the ``contingencies`` ranking).
+
+        A divert goes to the spot of the latest ranking, at the current altitude.  The vehicle
+        keeps its own failsafes; what it answers is recorded and returned.
+        """
+        target = None
+        if action is Action.DIVERT:
+            target = self._divert_target()
+        command, params = contingency_command(action, target)
+        channel = self.router.subscribe()
+        try:
+            ack = CommandClient(channel, self.sysid, timeout_s=1.0).long(command, *params)
+        finally:
+            self.router.unsubscribe(channel)
+        self._event(EventKind.CONTINGENCY_COMMANDED, action=action.value, command=command,
+                    result=ack.result, accepted=ack.accepted)  # fmt: skip
+        return ack
+
+    def _divert_target(self) -> tuple[float, float, float]:
+        latest = self.store.events(vehicle_id=self.vehicle_id, kinds=[EventKind.CONTINGENCIES])
+        if not latest:
+            raise ValueError("no contingency ranking yet: nothing to divert to")
+        divert = next(o for o in latest[-1].details["ranking"] if o["action"] == Action.DIVERT)
+        north, east, _ = divert["target_ned_m"]
+        altitude = self.kinematics.position_ned_m[2]
+        lat, lon, _ = self.frame.to_wgs84(north, east)
+        home_alt = self.home.altitude_m if self.home is not None else self.frame.alt_m
+        return float(lat), float(lon), float(home_alt - altitude)
 
     # -- helpers --------------------------------------------------------------------------
     def _event(self, kind: EventKind, **details: Any) -> None:

@@ -86,6 +86,7 @@ class EventKind(StrEnum):
     REFUSED = "refused"
     RISK_TO_GO = "risk_to_go"  # the rest of the flight's risk with the old and the new gains
     CONTINGENCIES = "contingencies"  # continue / RTL / land / divert ranked by risk-to-go
+    CONTINGENCY_COMMANDED = "contingency_commanded"  # an operator's choice and the answer
     FAILED = "failed"
 
 

@@ -13,6 +13,7 @@ from prreach_gcs.service.assessment import AssessmentConfig, CauseCase
 from prreach_gcs.service.contingencies import (
     Action,
     Contingency,
+    contingency_command,
     planner_contingencies,
     rank_contingencies,
     straight_legs,
@@ -103,3 +104,14 @@ def test_a_planner_ranks_the_rest_of_its_mission():
     assert carry_on.duration_s == pytest.approx(planner.end_time_s - time_s)
     rtl = next(o for o in options if o.action is Action.RETURN_TO_LAUNCH)
     np.testing.assert_allclose(rtl.target_ned_m, planner.legs[0].start_ned_m, atol=1e-6)
+
+
+def test_each_action_is_the_px4_command_an_operator_would_send():
+    assert contingency_command(Action.RETURN_TO_LAUNCH) == (20, ())
+    assert contingency_command(Action.CONTINUE) == (176, (1, 4, 4))  # AUTO.MISSION
+    command, params = contingency_command(Action.LAND_NOW)
+    assert command == 21 and all(np.isnan(params[3:]))  # here: no position
+    command, params = contingency_command(Action.DIVERT, (39.95, -75.15, 62.0))
+    assert command == 192 and params[4:] == (39.95, -75.15, 62.0) and params[1] == 1
+    with pytest.raises(ValueError, match="divert needs a target"):
+        contingency_command(Action.DIVERT)

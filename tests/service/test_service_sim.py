@@ -10,6 +10,7 @@ from prreach_gcs.link import CommandClient, MavlinkEndpoint, MissionClient, Para
 from prreach_gcs.maps import load_map
 from prreach_gcs.mission import load_mission
 from prreach_gcs.service.assessment import AssessmentConfig
+from prreach_gcs.service.contingencies import Action
 from prreach_gcs.service.convert import link_items_from_mission
 from prreach_gcs.service.hazards import HazardConfig
 from prreach_gcs.service.server import GroundService
@@ -162,3 +163,25 @@ def test_a_restarted_service_keeps_every_record(running, tmp_path):
         counts
     )
     reopened.dispose()
+
+
+@pytest.mark.parametrize("running", [(1e-4, MALL_HOME, True)], indirect=True)
+def test_a_hazard_in_flight_ranks_the_contingencies_and_the_operator_commands_rtl(running):
+    sim, store, service, operator = running
+    vehicle, session = upload_and_wait_for_assessment(sim, store, service, operator)
+    assert arm(operator, vehicle) == 0
+    assert CommandClient(operator, vehicle).long(176, 1.0, 4.0, 4.0).accepted  # AUTO.MISSION
+    inject("wind", operator, vehicle)
+    (ranked, *_) = wait_until(lambda: store.events(kinds=[EventKind.CONTINGENCIES]), 60.0,
+                              "a contingency ranking", store, sim)  # fmt: skip
+    ranking = ranked.details["ranking"]
+    assert sorted(o["action"] for o in ranking) == sorted(a.value for a in Action)
+    assert [o["risk_to_go"] for o in ranking] == sorted(o["risk_to_go"] for o in ranking)
+    ack = session.command_contingency(Action.RETURN_TO_LAUNCH)
+    assert ack.accepted
+    (commanded,) = store.events(kinds=[EventKind.CONTINGENCY_COMMANDED])
+    assert commanded.details["action"] == "return_to_launch" and commanded.details["accepted"]
+    px4_rtl = 5 << 24 | 4 << 16  # AUTO.RTL
+    heartbeat = wait_for(operator, lambda m: m.name == "HEARTBEAT" and m.compid == 1
+                         and m["custom_mode"] == px4_rtl, 5.0)  # fmt: skip
+    assert heartbeat is not None, "the vehicle did not switch to RTL"
