@@ -79,3 +79,21 @@ def test_map_without_a_frame_is_refused(capsys, monkeypatch):
     assert main(["assess", str(SAFE), "--map", "paper", "--no-gains"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("prreach-gcs assess: error: ") and "geographic frame" in err
+
+
+def test_suggest_writes_a_lower_risk_plan_and_prints_before_and_after(tmp_path, capsys):
+    out = tmp_path / "suggested.plan"
+    short_hop = ROOT / "missions" / "center_city_east_short_hop.plan"
+    code = main(["assess", str(short_hop), "--no-gains", "--suggest", str(out), *FAST])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "where the risk comes from" in printed
+    match = re.search(r"suggested route: risk (\S+) -> (\S+) \(nominal gains\)", printed)
+    assert match, printed
+    before, after = (float(v) for v in match.groups())
+    assert after < before
+    suggested = main(["assess", str(out), "--no-gains", "--json", str(tmp_path / "s.json"), *FAST])
+    assert suggested == 0
+    assert json.loads((tmp_path / "s.json").read_text())["risk"] == pytest.approx(
+        after, rel=1e-3
+    )  # printed to 4 digits
