@@ -16,8 +16,10 @@ from concurrent.futures import ThreadPoolExecutor
 from prreach_gcs.link import LinkRouter, open_endpoint
 from prreach_gcs.link.ids import MavAutopilot, MavType
 from prreach_gcs.maps.registry import NamedMap
+from prreach_gcs.service.geometry import PngRenderer
 from prreach_gcs.service.vehicle import ServiceConfig, VehicleSession
 from prreach_gcs.store import Store
+from prreach_gcs.store.access import assign_vehicle
 
 __all__ = ["DEFAULT_URL", "SWITCH_INTERVAL_S", "GroundService"]
 
@@ -45,8 +47,12 @@ class GroundService:
         sysid: int = 245,
         compid: int = 190,
         workers: int = 2,
+        operator: str | None = None,
+        render_png: PngRenderer | None = None,
     ) -> None:
         self.store, self.map = store, hazard_map
+        self.operator = operator  # the organisation its newly heard vehicles are assigned to
+        self.render_png = render_png
         self.config = config or ServiceConfig()
         self.sysid = sysid
         self.solver_pool = ThreadPoolExecutor(workers, thread_name_prefix="prr-solve")
@@ -85,6 +91,10 @@ class GroundService:
         with self._lock:
             return next((s for s in self.sessions.values() if s.sysid == sysid), None)
 
+    def live_sessions(self) -> list[VehicleSession]:
+        with self._lock:
+            return list(self.sessions.values())
+
     def _discover(self, url: str, router: LinkRouter) -> None:
         channel = router.subscribe()
         while not self._stop.is_set():
@@ -111,4 +121,7 @@ class GroundService:
                 hazard_map=self.map,
                 solver_pool=self.solver_pool,
                 config=self.config,
+                render_png=self.render_png,
             ).start()
+            if self.operator is not None:
+                assign_vehicle(self.store, self.sessions[key].vehicle_id, self.operator)
