@@ -19,11 +19,15 @@ from prreach_gcs.maps.errors import MapDataError
 from prreach_gcs.maps.registry import NamedMap, load_map
 from prreach_gcs.mission import (
     DEFAULT_CRUISE_SPEED_M_S,
+    Mission,
     MissionError,
     file_format,
     load_mission,
 )
+from prreach_gcs.mission.plan import write_plan
+from prreach_gcs.planning import SuggestSettings
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
+from prreach_gcs.service.suggestion import suggest_mission
 from prreach_gcs.store import Verdict
 
 EXIT_ACCEPT, EXIT_REJECT, EXIT_ERROR = 0, 1, 2
@@ -44,6 +48,20 @@ def register(parser: argparse.ArgumentParser) -> None:
         "--db",
         metavar="URL",
         help="also store mission, assessment and gain sets (SQLAlchemy URL or SQLite file path)",
+    )
+    parser.add_argument(
+        "--suggest",
+        metavar="OUT.plan",
+        help="search a lower-risk route that keeps take-off, landing and fixed waypoints "
+        "(docs/planning.md) and write the best variant as a QGroundControl .plan",
+    )
+    parser.add_argument(
+        "--corridor",
+        type=float,
+        metavar="M",
+        default=SuggestSettings().corridor_m,
+        help="how far (m) a suggested route may leave the original one "
+        f"(default {SuggestSettings().corridor_m:g})",
     )
     parser.set_defaults(func=run)
 
@@ -132,9 +150,46 @@ def run(args: argparse.Namespace) -> int:
     except (MissionError, MapDataError, EngineError, ValueError, OSError) as error:
         print(f"prreach-gcs assess: error: {error}", file=sys.stderr)
         return EXIT_ERROR
-    _print_summary(assessment, sys.stderr if args.json == "-" else sys.stdout)
+    out = sys.stderr if args.json == "-" else sys.stdout
+    _print_summary(assessment, out)
     _write_outputs(assessment, named, args)
+    if args.suggest:
+        try:
+            _suggest(mission, assessment, named, config, args, out)
+        except (MissionError, EngineError, ValueError, OSError) as error:
+            print(f"prreach-gcs assess: error: --suggest: {error}", file=sys.stderr)
+            return EXIT_ERROR
     return EXIT_ACCEPT if assessment.verdict is Verdict.ACCEPT else EXIT_REJECT
+
+
+def _suggest(
+    mission: Mission,
+    before: MissionAssessment,
+    named: NamedMap,
+    config: AssessmentConfig,
+    args: argparse.Namespace,
+    out: TextIO,
+) -> None:
+    """Search, write the best variant, and print its full assessment beside the original's."""
+    settings = SuggestSettings(corridor_m=args.corridor)
+    frame = named.frame
+    if frame is None:  # geo_map refuses these already
+        raise ValueError(f"map {named.name!r} has no geographic frame")
+    suggestion = suggest_mission(mission, named.maps, frame, config, settings=settings)
+    write_plan(suggestion.best.mission, args.suggest)
+    after = assess_mission(
+        suggestion.best.mission, named.maps, frame, config=config, map_name=named.name
+    )
+    print(f"suggestion ({args.suggest}, {len(suggestion.best.mission.items)} items):", file=out)
+    _print_contributors(after.to_dict()["contributors"], out)
+    print(f"  search (nominal gains): {suggestion.note()}", file=out)
+    print(
+        f"suggested route: risk {before.risk:.3e} -> {after.risk:.3e} "
+        f"({after.scored_gains} gains), {suggestion.extra_distance_m:+.0f} m, "
+        f"{suggestion.extra_time_s:+.0f} s: {after.verdict.value.upper()} "
+        f"vs threshold {config.threshold:.3e}",
+        file=out,
+    )
 
 
 def geo_map(spec: str) -> NamedMap:
@@ -222,9 +277,23 @@ def _print_summary(assessment: MissionAssessment, out: TextIO) -> None:
             f"({gain_set['solve_time_s'] * 1e3:.0f} ms; {gain_set['message']})",
             file=out,
         )
+    _print_contributors(document["contributors"], out)
     print(
         f"success probability {document['success_probability']:.6f}, risk "
         f"{document['risk']:.3e} vs threshold {document['threshold']:.3e} "
         f"({gains} gains): {document['verdict'].upper()}",
         file=out,
     )
+
+
+def _print_contributors(contributors: dict, out: TextIO) -> None:
+    """Where the risk comes from: shares by cause and outcome, then the top parts."""
+    split = ", ".join(
+        f"{name} {share:.1%}"
+        for group in ("causes", "outcomes")
+        for name, share in contributors[group].items()
+    )
+    print(f"where the risk comes from ({split}):", file=out)
+    for kind in ("legs", "windows", "areas"):
+        for entry in contributors[kind][:3]:
+            print(f"  {entry['share']:6.1%} {entry['risk']:.2e}  {entry['label']}", file=out)

@@ -83,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
     from prreach_gcs.mission import MissionError, load_mission
     from prreach_gcs.report.assessment import assessment_png
     from prreach_gcs.report.events import timeline
+    from prreach_gcs.report.summary import assessment_lines
     from prreach_gcs.service.assessment import AssessmentConfig
     from prreach_gcs.service.convert import link_items_from_mission
     from prreach_gcs.service.server import SWITCH_INTERVAL_S, GroundService
@@ -148,7 +149,10 @@ def run(args: argparse.Namespace) -> int:
             if not session().assessed.wait(120.0):
                 raise TimeoutError("no assessment within 120 s")
             result = session().assessment
-            return f"assessment: {result.verdict.value}, risk {result.risk:.3g}"
+            return "\n".join(
+                [f"assessment: {result.verdict.value}, risk {result.risk:.3g}",
+                 *assessment_lines(result, mission, hazard_map)]
+            )  # fmt: skip
 
         http = None
         try:

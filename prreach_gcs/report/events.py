@@ -59,6 +59,12 @@ def response_summary(events: Sequence[Event]) -> list[str]:
                 f"  risk-to-go for the rest of the flight: {before:.4g} with the gains flown "
                 f"before -> {after:.4g} with the new ones{change}"
             )
+        elif event.kind is EventKind.CONTINGENCIES:
+            ranked = ", ".join(
+                f"{o['action']} {o['risk_to_go']:.3g} ({o['duration_s']:.0f} s)"
+                for o in event.details["ranking"]
+            )
+            lines.append(f"  contingencies (lowest risk-to-go first): {ranked}")
         elif event.kind in (EventKind.VERIFIED, EventKind.REFUSED, EventKind.FAILED):
             shown = json.dumps({k: event.details.get(k) for k in ("origin", "gain_id", "message")})
             lines.append(f"  {event.kind.value:<15} +{latency_ms:6.0f} ms {shown}")

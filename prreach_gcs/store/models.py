@@ -94,6 +94,8 @@ class EventKind(StrEnum):
     RISK_TO_GO = "risk_to_go"  # the rest of the flight's risk with the old and the new gains
     LEASE_TAKEN = "lease_taken"  # this replica now commands the vehicle
     LEASE_LOST = "lease_lost"  # ... no longer (another replica may)
+    CONTINGENCIES = "contingencies"  # continue / RTL / land / divert ranked by risk-to-go
+    CONTINGENCY_COMMANDED = "contingency_commanded"  # an operator's choice and the answer
     FAILED = "failed"
 
 
