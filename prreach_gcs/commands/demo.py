@@ -21,7 +21,6 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from prreach_gcs.api.server import DEFAULT_HTTP
 from prreach_gcs.domain import OUTCOMES, Outcome
 
 if TYPE_CHECKING:
@@ -65,9 +64,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--http",
-        default=DEFAULT_HTTP,
         metavar="HOST:PORT",
-        help=f"serve the REST API and the dashboard there (default {DEFAULT_HTTP}; port 0: any)",
+        help="serve the REST API and the dashboard there (default: serve's --http default; "
+        "port 0: any)",
     )
     parser.add_argument(
         "--keep",
@@ -178,13 +177,13 @@ def run(args: argparse.Namespace) -> int:
     return code
 
 
-def _serve_dashboard(address: str, store: Store, service: GroundService) -> ApiServer:
+def _serve_dashboard(address: str | None, store: Store, service: GroundService) -> ApiServer:
     """The API and the dashboard over the demo's records, and a read-only token for them."""
-    from prreach_gcs.api.server import service_api
+    from prreach_gcs.api.server import DEFAULT_HTTP, service_api
     from prreach_gcs.api.web import BUILD_COMMAND, WEB_DIR, dashboard_ready
     from prreach_gcs.store.access import Role, create_token
 
-    http = service_api(address, store, service).start()
+    http = service_api(address or DEFAULT_HTTP, store, service).start()
     stamp = time.strftime("%Y%m%d-%H%M%S")
     _, token = create_token(store, name=f"demo-viewer-{stamp}", role=Role.REGULATOR,
                             expires_days=1.0)  # fmt: skip
