@@ -212,6 +212,7 @@ def _print_summary(assessment: MissionAssessment, out: TextIO) -> None:
     print(
         f"success probability {document['success_probability']:.6f}, risk "
         f"{document['risk']:.3e} vs threshold {document['threshold']:.3e} "
-        f"({gains} gains): {document['verdict'].upper()}",
+        f"({gains} gains): {document['verdict'].upper()}"
+        + (f" ({document['reason']})" if document["reason"] else ""),
         file=out,
     )

@@ -22,8 +22,9 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from prreach_gcs.engine.errors import DimensionError, GeometryError, NonFiniteError, check_matrix
+from prreach_gcs.engine.polygon import signed_areas
 
-__all__ = ["Bounds", "GridMap", "HazardMap", "PolygonMap", "SumMap"]
+__all__ = ["Bounds", "GridMap", "HazardMap", "OffMapDensity", "PolygonMap", "SumMap"]
 
 Bounds = tuple[float, float, float, float]  # (xmin, xmax, ymin, ymax)
 
@@ -39,6 +40,11 @@ class HazardMap(ABC):
     @abstractmethod
     def value_at(self, points: np.ndarray) -> np.ndarray:
         """``lambda`` at each row of ``points`` (``(n, 2)``); zero outside the map."""
+
+    @property
+    @abstractmethod
+    def max_value(self) -> float:
+        """The largest ``lambda`` anywhere on the map (an upper bound where polygons overlap)."""
 
     @abstractmethod
     def _integrate_geometry(self, polygon: shapely.Polygon) -> float:
@@ -107,6 +113,10 @@ class GridMap(HazardMap):
     @property
     def bounds(self) -> Bounds:
         return self.extent
+
+    @property
+    def max_value(self) -> float:
+        return float(self.values.max())
 
     @property
     def cell_area(self) -> float:
@@ -217,6 +227,10 @@ class PolygonMap(HazardMap):
     def bounds(self) -> Bounds:
         return self._bounds
 
+    @property
+    def max_value(self) -> float:
+        return float(self.values.max())
+
     def value_at(self, points: np.ndarray) -> np.ndarray:
         points = check_matrix("points", points, (None, 2))
         out = np.zeros(len(points))
@@ -257,6 +271,10 @@ class SumMap(HazardMap):
             float(b[:, 3].max()),
         )
 
+    @property
+    def max_value(self) -> float:
+        return float(sum(m.max_value for m in self.maps))
+
     def value_at(self, points: np.ndarray) -> np.ndarray:
         return sum(m.value_at(points) for m in self.maps)
 
@@ -265,3 +283,50 @@ class SumMap(HazardMap):
 
     def content_hash(self) -> str:
         return hashlib.sha256("".join(m.content_hash() for m in self.maps).encode()).hexdigest()
+
+
+class OffMapDensity(HazardMap):
+    """``inner`` within its bounds and a stated density ``outside_value`` beyond them.
+
+    A map has no data outside its bounds.  Reading zero there makes a footprint that leaves
+    the map look safe, and risk fall as the footprint grows (the mean density over the
+    footprint is diluted by area that was never surveyed).  Scoring that area with a
+    conservative density (by default the map's own largest value) keeps the risk of a larger
+    footprint from being smaller for want of data.
+    """
+
+    def __init__(self, inner: HazardMap, outside_value: float | None = None) -> None:
+        self.inner = inner
+        self.outside_value = inner.max_value if outside_value is None else float(outside_value)
+        if not (np.isfinite(self.outside_value) and self.outside_value >= 0.0):
+            raise NonFiniteError(f"off-map density must be finite and >= 0, got {outside_value}")
+        self._coverage = GridMap(inner.bounds, np.ones((1, 1)))
+
+    @property
+    def bounds(self) -> Bounds:
+        return self.inner.bounds
+
+    @property
+    def max_value(self) -> float:
+        return max(self.inner.max_value, self.outside_value)
+
+    def value_at(self, points: np.ndarray) -> np.ndarray:
+        inside = self._coverage.value_at(points) > 0.0
+        return np.where(inside, self.inner.value_at(points), self.outside_value)
+
+    def _integrate_geometry(self, polygon: shapely.Polygon) -> float:
+        outside = polygon.area - self._coverage._integrate_geometry(polygon)
+        return self.inner._integrate_geometry(polygon) + self.outside_value * outside
+
+    def integrate_polygons(
+        self, vertices: np.ndarray, anchor: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Counter-clockwise polygons ``(..., n, 2)``, as :meth:`GridMap.integrate_polygons`."""
+        vertices = np.asarray(vertices, dtype=float)
+        outside = signed_areas(vertices) - self._coverage.integrate_polygons(vertices)
+        return self.inner.integrate_polygons(vertices, anchor) + self.outside_value * outside
+
+    def content_hash(self) -> str:
+        digest = hashlib.sha256(self.inner.content_hash().encode())
+        digest.update(np.float64(self.outside_value).tobytes())
+        return digest.hexdigest()

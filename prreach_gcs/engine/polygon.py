@@ -21,6 +21,7 @@ __all__ = [
     "PolygonIntegrand",
     "closed",
     "edge_normals",
+    "signed_areas",
     "transport_gradient",
 ]
 
@@ -42,6 +43,14 @@ def closed(values: np.ndarray) -> np.ndarray:
     ``[..., :-1, :]`` and ``[..., 1:, :]`` are each vertex and its successor (views, no copies;
     quicker than ``np.roll`` in the hot loop)."""
     return np.concatenate([values, values[..., :1, :]], axis=-2)
+
+
+def signed_areas(vertices: np.ndarray) -> np.ndarray:
+    """Shoelace areas of polygons ``(..., n, 2)``, positive for counter-clockwise ones."""
+    ring = closed(vertices)
+    x0, y0 = ring[..., :-1, 0], ring[..., :-1, 1]
+    x1, y1 = ring[..., 1:, 0], ring[..., 1:, 1]
+    return 0.5 * np.sum(x0 * y1 - y0 * x1, axis=-1)
 
 
 def edge_normals(vertices: np.ndarray) -> np.ndarray:

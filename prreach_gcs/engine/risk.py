@@ -14,17 +14,19 @@ from itertools import pairwise
 
 import numpy as np
 
+from prreach_gcs.engine.hazard import Bounds
 from prreach_gcs.engine.polygon import (
     DifferentiableIntegrand,
     PolygonIntegrand,
-    closed,
     edge_normals,
+    signed_areas,
 )
 from prreach_gcs.engine.reach import Footprints, check_footprint_areas
 
 __all__ = [
     "PolygonBatch",
     "StepRiskGradient",
+    "leaves_bounds",
     "polygon_batch",
     "risk_to_go",
     "step_risk",
@@ -44,10 +46,7 @@ class PolygonBatch:
 
     @property
     def areas(self) -> np.ndarray:
-        ring = closed(self.vertices)
-        x0, y0 = ring[..., :-1, 0], ring[..., :-1, 1]
-        x1, y1 = ring[..., 1:, 0], ring[..., 1:, 1]
-        return 0.5 * np.sum(x0 * y1 - y0 * x1, axis=-1)
+        return signed_areas(self.vertices)
 
 
 def polygon_batch(centers: np.ndarray, generators: np.ndarray) -> PolygonBatch:
@@ -156,6 +155,23 @@ def step_risk_with_gradient(
         d_p = (d_integral - p[steps, None, None] * d_area) / areas[:, None, None]
         grad_center[steps], grad_gen[steps, :, :width] = vertex_to_generator_gradient(d_p, batch)
     return p, StepRiskGradient(center=grad_center, generators=grad_gen)
+
+
+def leaves_bounds(fp: Footprints, bounds: Bounds) -> bool:
+    """True when a footprint of steps ``1..T`` reaches outside ``bounds`` (a map's data).
+
+    A zonotope's extent along each axis is its centre +- the sum of its generators' magnitudes
+    along it, so the test is exact without building polygons.
+    """
+    half = np.abs(fp.generators[1:]).sum(axis=-1)
+    low, high = fp.centers[1:] - half, fp.centers[1:] + half
+    xmin, xmax, ymin, ymax = bounds
+    return bool(
+        np.any(low[:, 0] < xmin)
+        or np.any(high[:, 0] > xmax)
+        or np.any(low[:, 1] < ymin)
+        or np.any(high[:, 1] > ymax)
+    )
 
 
 def success_probability(step_risks: np.ndarray) -> float:

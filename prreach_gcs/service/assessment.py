@@ -41,10 +41,10 @@ from prreach_gcs.engine.dynamics import (
     lqr_gain,
 )
 from prreach_gcs.engine.errors import EngineError
-from prreach_gcs.engine.hazard import Bounds, HazardMap
+from prreach_gcs.engine.hazard import Bounds, HazardMap, OffMapDensity
 from prreach_gcs.engine.optimize import GainSolution, nominal_thresholds, solve_prr
 from prreach_gcs.engine.reach import Footprints, ReachOperators, footprints, reach_operators
-from prreach_gcs.engine.risk import polygon_batch, step_risk, total_risk
+from prreach_gcs.engine.risk import leaves_bounds, polygon_batch, step_risk, total_risk
 from prreach_gcs.engine.surrogate import fit_surrogate
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.mission import Mission, mission_legs
@@ -54,6 +54,7 @@ from prreach_gcs.store import RiskRow, Verdict
 
 __all__ = [
     "HAZARD_CAUSES",
+    "OFF_MAP_REASON",
     "AssessmentConfig",
     "CauseCase",
     "MissionAssessment",
@@ -67,6 +68,9 @@ HAZARD_CAUSES = (Cause.ROTOR, Cause.SENSOR, Cause.WIND)
 # can move them without leaving the surrogate's domain.
 FIT_MARGIN = 0.25
 FIT_RESOLUTION = 120
+# The verdict's reason when a footprint reaches where the map has no data: the risk there is
+# unknown, so the mission is rejected (and scored with the map's largest density there).
+OFF_MAP_REASON = "outside the hazard map"
 
 
 @dataclass(frozen=True)
@@ -146,6 +150,8 @@ class MissionAssessment:
     gain_sets: list[OfflineGainSet] = field(default_factory=list)
     # For plots: footprint polygons (world x, y) mid-window and at each window's end, per cause.
     reach_polygons: dict[Cause, list[np.ndarray]] = field(default_factory=dict, repr=False)
+    reason: str | None = None  # why the verdict is reject whatever the risk, if it is
+    off_map_density: dict[str, float] = field(default_factory=dict)
 
     def cause_success(self, gains: str, cause: Cause) -> float:
         """``rho_c``: the leg risks of every outcome combined (the paper's sum over theta)."""
@@ -165,7 +171,9 @@ class MissionAssessment:
 
     @property
     def verdict(self) -> Verdict:
-        return Verdict.ACCEPT if self.risk <= self.config.threshold else Verdict.REJECT
+        if self.reason is not None or not self.risk <= self.config.threshold:
+            return Verdict.REJECT
+        return Verdict.ACCEPT
 
     def gain_set(self, cause: Cause, outcome: str | None = None) -> OfflineGainSet | None:
         outcome = outcome or self.config.primary_outcome
@@ -192,6 +200,7 @@ class MissionAssessment:
             "mission_sha256": self.mission_sha256,
             "map": self.map_name,
             "verdict": self.verdict.value,
+            "reason": self.reason,
             "risk": self.risk,
             "success_probability": 1.0 - self.risk,
             "threshold": config.threshold,
@@ -207,6 +216,7 @@ class MissionAssessment:
                 "step_crash_probability": config.step_crash_probability,
                 "wind_m_s": list(config.wind_m_s),
                 "primary_outcome": config.primary_outcome,
+                "off_map_density": self.off_map_density,
                 "baseline_gains": "nominal LQR (engine.dynamics.lqr_gain, LQR_Q / LQR_R)",
             },
             "causes": {
@@ -270,9 +280,11 @@ def assess_mission(
     legs = list(mission_legs(mission, frame))
     if not legs:
         raise ValueError("the mission has no leg to assess (no item moves the vehicle)")
+    maps = {o: OffMapDensity(m) for o, m in maps.items()}
     nominal = discrete_model(Cause.NONE)
     K_nom = lqr_gain(nominal)
     cases = {cause: CauseCase(cause, legs, config) for cause in config.causes}
+    off_map = any(case.leaves(K_nom, m.bounds) for case in cases.values() for m in maps.values())
     leg_risks: dict[str, dict[Cause, dict[str, np.ndarray]]] = {"nominal": {}}
     gain_sets = []
     polygons: dict[Cause, list[np.ndarray]] = {}
@@ -299,6 +311,8 @@ def assess_mission(
         leg_risks=leg_risks,
         gain_sets=gain_sets,
         reach_polygons=polygons,
+        reason=OFF_MAP_REASON if off_map else None,
+        off_map_density={o: m.outside_value for o, m in maps.items()},
     )
 
 
@@ -338,6 +352,10 @@ class CauseCase:
     def exposure(self, K: np.ndarray, hazard_map: HazardMap) -> list[np.ndarray]:
         """Exact ``p_theta(Z(k))`` per window (one array of step values each)."""
         return [step_risk(self.footprints(K, w), hazard_map) for w in self.windows]
+
+    def leaves(self, K: np.ndarray, bounds: Bounds) -> bool:
+        """True when a footprint of any window reaches outside ``bounds``."""
+        return any(leaves_bounds(self.footprints(K, w), bounds) for w in self.windows)
 
     def polygons(self, K: np.ndarray) -> list[np.ndarray]:
         """Footprint vertices halfway through and at the end of every window."""

@@ -78,3 +78,12 @@ def test_map_without_a_frame_is_refused(capsys):
     assert (
         "geographic frame" in capsys.readouterr().err or "no such file" in capsys.readouterr().err
     )
+
+
+def test_mission_off_the_map_is_rejected_and_says_why(tmp_path, capsys):
+    nyc = tmp_path / "nyc.waypoints"  # the same hop in Manhattan, far off the Philadelphia map
+    nyc.write_text(SAFE.read_text().replace("39.95", "40.75").replace("-75.149", "-73.985"))
+    out = tmp_path / "nyc.json"
+    assert main(["assess", str(nyc), "--no-gains", "--json", str(out), *FAST]) == 1
+    assert json.loads(out.read_text())["reason"] == "outside the hazard map"
+    assert "REJECT (outside the hazard map)" in capsys.readouterr().out

@@ -88,3 +88,16 @@ def test_content_hash_tracks_values():
     b = GridMap((0, 1, 0, 1), np.ones((2, 2)) * 2)
     assert a.content_hash() != b.content_hash()
     assert a.content_hash() == GridMap((0, 1, 0, 1), np.ones((2, 2))).content_hash()
+
+
+def test_off_map_area_is_scored_with_the_stated_density():
+    from prreach_gcs.engine.hazard import OffMapDensity
+
+    grid = GridMap((0, 2, 0, 2), np.array([[0.1, 0.3], [0.2, 0.4]]))
+    extended = OffMapDensity(grid)
+    assert extended.outside_value == pytest.approx(0.4)  # the map's largest value
+    half_out = np.array([[[1.0, 0.0], [3.0, 0.0], [3.0, 1.0], [1.0, 1.0]]])  # CCW, 1 m2 outside
+    inside = grid.integrate_polygons(half_out)[0]
+    assert extended.integrate_polygons(half_out)[0] == pytest.approx(inside + 0.4 * 1.0)
+    assert extended.integrate_polygon(half_out[0]) == pytest.approx(inside + 0.4)
+    assert np.allclose(extended.value_at(np.array([[0.5, 0.5], [5.0, 5.0]])), [0.1, 0.4])

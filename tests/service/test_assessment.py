@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 
@@ -94,7 +95,7 @@ def test_uniform_map_gives_the_closed_form_risk():
 
 def test_risk_follows_the_hazard_under_the_route():
     # lambda = 1 only north of x = 50: the leg north, half inside, the leg east, all inside.
-    grid = GridMap((50.0, 2000.0, -2000.0, 2000.0), np.ones((1, 1)))
+    grid = GridMap((-1900.0, 2000.0, -2000.0, 2000.0), np.array([[0.0, 1.0]]))
     result = assess_mission(MISSION, {"person": grid}, FRAME, config=AssessmentConfig(**FAST))
     climb, north, east = result.leg_risks["nominal"][Cause.ROTOR]["person"]
     assert climb == 0.0  # straight up over home, far south of the hazard
@@ -159,3 +160,29 @@ def test_missing_primary_outcome_and_empty_missions_are_refused():
 def test_invalid_config_is_refused(config):
     with pytest.raises(ValueError):
         AssessmentConfig(**config)
+
+
+def test_a_route_that_leaves_the_map_is_rejected_with_the_reason():
+    # The map ends 50 m north of home; the route flies 3 km further north.
+    small = GridMap((-500.0, 50.0, -500.0, 500.0), np.zeros((2, 2)))
+    far = mission((0.0, 0.0), (3000.0, 0.0))
+    result = assess_mission(far, {"person": small}, FRAME, config=AssessmentConfig(**FAST))
+    assert result.verdict is Verdict.REJECT and result.reason == "outside the hazard map"
+    assert result.to_dict()["reason"] == "outside the hazard map"
+    inside = assess_mission(MISSION, {"person": uniform(0.0)}, FRAME,
+                            config=AssessmentConfig(**FAST))  # fmt: skip
+    assert inside.reason is None and inside.to_dict()["reason"] is None
+
+
+def test_risk_never_falls_as_the_position_box_grows_past_the_map():
+    # Constant lambda: a box inside the map scores lambda; one that leaves it must not score
+    # less for the area the map has no data on.
+    maps = {"person": GridMap((-400.0, 400.0, -400.0, 400.0), np.full((4, 4), 0.1))}
+    risks = [
+        assess_mission(
+            MISSION, maps, FRAME,
+            config=AssessmentConfig(**FAST, causes=(Cause.ROTOR,), position_uncertainty_m=m),
+        ).risk
+        for m in (5.0, 50.0, 200.0, 290.0, 400.0, 900.0)
+    ]  # fmt: skip
+    assert all(b >= a * (1 - 1e-9) for a, b in itertools.pairwise(risks)), risks
