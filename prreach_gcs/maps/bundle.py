@@ -12,6 +12,7 @@ The embedded default map (``prreach_gcs/data/default_map.npz``) is a bundle; so 
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,6 +22,7 @@ import numpy as np
 from prreach_gcs.engine.hazard import Bounds, GridMap
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.maps.errors import MapDataError
+from prreach_gcs.maps.grids import check_lambda
 
 __all__ = ["MapBundle", "load_bundle", "save_bundle"]
 
@@ -62,11 +64,13 @@ def load_bundle(path: str | Path) -> MapBundle:
     for required in ("extent", "home", "meta"):
         if required not in contents:
             raise MapDataError(f"{source}: missing field {required!r}")
-    extent = tuple(float(v) for v in contents["extent"])
-    if len(extent) != 4:
-        raise MapDataError(f"{source}: field 'extent' must hold 4 numbers")
+    extent = tuple(float(v) for v in _grid_values(source, "extent", contents["extent"], ndim=1))
+    if len(extent) != 4 or not all(map(math.isfinite, extent)):
+        raise MapDataError(f"{source}: field 'extent' must hold 4 finite numbers")
     maps = {
-        name[len(_PREFIX) :]: GridMap(extent, values.astype(float))
+        name[len(_PREFIX) :]: GridMap(
+            extent, check_lambda(f"{source}: {name}", _grid_values(source, name, values))
+        )
         for name, values in contents.items()
         if name.startswith(_PREFIX)
     }
@@ -79,3 +83,12 @@ def load_bundle(path: str | Path) -> MapBundle:
     except ValueError as error:
         raise MapDataError(f"{source}: field 'meta' is not JSON ({error})") from error
     return MapBundle(maps=maps, extent=extent, frame=frame, meta=meta)
+
+
+def _grid_values(source: str, name: str, values: np.ndarray, ndim: int = 2) -> np.ndarray:
+    if values.ndim != ndim or not np.issubdtype(values.dtype, np.number):
+        raise MapDataError(
+            f"{source}: field {name!r} must be a {ndim}-D numeric array, got {values.dtype} "
+            f"{values.shape}"
+        )
+    return values.astype(float)

@@ -22,6 +22,7 @@ from prreach_gcs.maps.errors import MapDataError
 __all__ = [
     "aggregate_to_grid",
     "cell_boxes",
+    "check_lambda",
     "coverage_fraction",
     "grid_shape",
     "load_grid_csv",
@@ -72,9 +73,23 @@ def load_grid_npy(path: str | Path, extent: Bounds) -> GridMap:
 
 
 def _grid(source: str, extent: Bounds, values: np.ndarray) -> GridMap:
-    if not np.all(np.isfinite(values)) or np.any(values < 0.0):
-        raise MapDataError(f"{source}: values must be finite and non-negative")
-    return GridMap(extent, values)
+    return GridMap(extent, check_lambda(source, values))
+
+
+def check_lambda(source: str, values: np.ndarray) -> np.ndarray:
+    """``values`` if every one is a probability; else an error naming the first bad cell.
+
+    ``lambda`` is the probability of the outcome given a crash there, so it lies in [0, 1]; a
+    negative value would lower a route's risk and a huge one overflow it to infinity.
+    """
+    bad = np.argwhere(~(np.isfinite(values) & (values >= 0.0) & (values <= 1.0)))
+    if bad.size:
+        index = tuple(int(i) for i in bad[0])
+        raise MapDataError(
+            f"{source}: values must be finite and non-negative, at most 1 (lambda is a "
+            f"probability); cell {list(index)} is {values[index]!r}"
+        )
+    return values
 
 
 def grid_shape(extent: Bounds, cell_m: float) -> tuple[int, int]:

@@ -124,9 +124,9 @@ def test_csv_negative(tmp_path):
 
 def test_npy_round_trip_and_wrong_rank(tmp_path):
     good, bad = tmp_path / "good.npy", tmp_path / "bad.npy"
-    np.save(good, np.arange(6.0).reshape(2, 3))
+    np.save(good, np.arange(6.0).reshape(2, 3) / 10)
     np.save(bad, np.zeros((2, 2, 2)))
-    assert load_grid_npy(good, EXTENT).value_at(np.array([[0.9, 0.9]]))[0] == 5.0
+    assert load_grid_npy(good, EXTENT).value_at(np.array([[0.9, 0.9]]))[0] == 0.5
     with pytest.raises(MapDataError, match=r"bad\.npy: expected a 2-D numeric array"):
         load_grid_npy(bad, EXTENT)
 
@@ -155,3 +155,39 @@ def test_unknown_map_name():
 def test_missing_data_dir_points_at_the_fix(tmp_path):
     with pytest.raises(MapDataError, match=r"no such file; set \$PRREACH_DATA_DIR"):
         load_map("paper", data_dir=tmp_path)
+
+
+def _write_csv(path, values):
+    path = path.with_suffix(".csv")
+    path.write_text("\n".join(",".join(repr(float(v)) for v in row) for row in values) + "\n")
+    return load_grid_csv(path, EXTENT)
+
+
+def _write_npy(path, values):
+    path = path.with_suffix(".npy")
+    np.save(path, values)
+    return load_grid_npy(path, EXTENT)
+
+
+def _write_npz(path, values):
+    path = path.with_suffix(".npz")
+    np.savez(path, extent=np.array(EXTENT), home=np.array([39.95, -75.15, 0.0]),
+             meta=np.array("{}"), map_person=values)  # fmt: skip
+    return load_bundle(path)
+
+
+@pytest.mark.parametrize("loader", [_write_csv, _write_npy, _write_npz])
+@pytest.mark.parametrize("bad", [-0.2, float("nan"), float("inf"), 1e308, 1.5])
+def test_every_grid_loader_refuses_values_that_are_not_probabilities(tmp_path, loader, bad):
+    values = np.array([[0.1, 0.2], [0.3, bad]])
+    with pytest.raises(MapDataError, match=r"finite and non-negative, at most 1.*cell \[1, 1\]"):
+        loader(tmp_path / "grid", values)
+    assert loader(tmp_path / "good", np.array([[0.0, 0.2], [0.3, 1.0]])) is not None
+
+
+def test_bundle_with_text_values_is_refused(tmp_path):
+    path = tmp_path / "map.npz"
+    np.savez(path, extent=np.array(EXTENT), home=np.array([]), meta=np.array("{}"),
+             map_person=np.array([["a", "b"]]))  # fmt: skip
+    with pytest.raises(MapDataError, match=r"'map_person' must be a 2-D numeric array"):
+        load_bundle(path)
