@@ -33,6 +33,13 @@ import numpy as np
 
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.mission.errors import MissionError
+from prreach_gcs.mission.limits import (
+    MAX_DISTANCE_FROM_HOME_M,
+    MAX_DURATION_S,
+    MAX_HEIGHT_M,
+    MAX_LENGTH_M,
+    check_speed,
+)
 from prreach_gcs.mission.model import Command, Mission, MissionItem, absolute_altitude_m
 
 __all__ = ["MIN_LEG_LENGTH_M", "Leg", "mission_legs"]
@@ -103,6 +110,7 @@ class _Expansion:
         self.position = self.home.copy()
         self.speed_m_s = mission.cruise_speed_m_s
         self.time_s = 0.0
+        self.length_m = 0.0
         self.legs: list[Leg] = []
 
     def run(self) -> tuple[Leg, ...]:
@@ -115,8 +123,8 @@ class _Expansion:
         """Add the legs of one item; False when the expansion ends there."""
         command = item.command
         if command == Command.DO_CHANGE_SPEED:
-            if math.isfinite(item.params[1]) and item.params[1] > 0:
-                self.speed_m_s = item.params[1]
+            if math.isfinite(item.params[1]) and item.params[1] > 0:  # -1: no change (PX4)
+                self.speed_m_s = check_speed(item.params[1], f"item {index}: DO_CHANGE_SPEED")
         elif command == Command.DO_JUMP:
             raise MissionError(f"item {index}: DO_JUMP (177) loops are not supported")
         elif command == Command.NAV_TAKEOFF:
@@ -187,6 +195,33 @@ class _Expansion:
             duration_s=duration,
             start_time_s=self.time_s,
         )
+        self.check_limits(index, item, leg)
         self.legs.append(leg)
         self.position = end.copy()
         self.time_s += duration
+        self.length_m += leg.length_m
+
+    def check_limits(self, index: int, item: MissionItem, leg: Leg) -> None:
+        """Refuse a leg beyond the physical limits of :mod:`prreach_gcs.mission.limits`."""
+        where = f"item {index} (command {item.command})"
+        height = float(self.home[2] - leg.end_ned_m[2])
+        if not -1e-6 <= height <= MAX_HEIGHT_M:
+            raise MissionError(
+                f"{where}: altitude {height:.1f} m above home is outside the limits "
+                f"0..{MAX_HEIGHT_M:g} m (home is the ground)"
+            )
+        distance = float(np.linalg.norm(leg.end_ned_m[:2] - self.home[:2]))
+        if not distance <= MAX_DISTANCE_FROM_HOME_M:
+            raise MissionError(
+                f"{where}: {distance / 1e3:.1f} km from home is over the limit of "
+                f"{MAX_DISTANCE_FROM_HOME_M / 1e3:g} km"
+            )
+        if not self.length_m + leg.length_m <= MAX_LENGTH_M:
+            raise MissionError(
+                f"{where}: the mission's path is over the limit of {MAX_LENGTH_M / 1e3:g} km"
+            )
+        if not self.time_s + leg.duration_s <= MAX_DURATION_S:
+            raise MissionError(
+                f"{where}: the mission lasts over the limit of {MAX_DURATION_S / 3600:g} h "
+                f"({self.time_s + leg.duration_s:.3g} s)"
+            )

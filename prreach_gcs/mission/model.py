@@ -19,6 +19,7 @@ import numpy as np
 
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.mission.errors import MissionError, MissionFormatError
+from prreach_gcs.mission.limits import MAX_ITEMS, check_speed
 
 __all__ = [
     "DEFAULT_CRUISE_SPEED_M_S",
@@ -117,8 +118,9 @@ class Mission:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "items", tuple(self.items))
-        if not (math.isfinite(self.cruise_speed_m_s) and self.cruise_speed_m_s > 0):
-            raise MissionError(f"cruise speed must be positive, got {self.cruise_speed_m_s} m/s")
+        check_speed(self.cruise_speed_m_s)
+        if len(self.items) > MAX_ITEMS:
+            raise MissionError(f"{len(self.items)} items is over the limit of {MAX_ITEMS}")
 
     def local_frame(self) -> LocalFrame:
         """The NED frame at home that legs and the engine use."""

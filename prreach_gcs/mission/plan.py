@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from prreach_gcs.mission.errors import MissionError, MissionFormatError
+from prreach_gcs.mission.limits import check_speed
 from prreach_gcs.mission.model import (
     DEFAULT_CRUISE_SPEED_M_S,
     Home,
@@ -171,7 +172,10 @@ class _Reader:
         speed = self.number(mission[name], field=f"mission.{name}")
         if speed <= 0:
             self.fail(f"must be positive, got {speed}", field=f"mission.{name}")
-        return speed
+        try:
+            return check_speed(speed, name)
+        except MissionError as error:
+            raise MissionFormatError(self.source, str(error), field=f"mission.{name}") from error
 
     def item(self, raw: Any, index: int) -> MissionItem:
         if not isinstance(raw, dict):

@@ -71,6 +71,24 @@ FIT_RESOLUTION = 120
 # The verdict's reason when a footprint reaches where the map has no data: the risk there is
 # unknown, so the mission is rejected (and scored with the map's largest density there).
 OFF_MAP_REASON = "outside the hazard map"
+# Physical limits of the assumptions: a GNSS-denied estimate drifts by hundreds of metres, no
+# multirotor flies in a 25 m/s wind, and T, N bound each window's work.
+MAX_UNCERTAINTY_M = 1000.0
+MAX_WIND_M_S = 25.0
+MAX_LOSS_PER_H = 3600.0
+MAX_HORIZON = 500
+MAX_PERIOD_STEPS = 1000
+
+
+def check_limit(
+    name: str, value: float, limit: float, unit: str = "", *, allow_zero: bool = False
+) -> None:
+    """Refuse ``value`` outside ``(0, limit]`` (``[0, limit]`` with ``allow_zero``), naming
+    the limit."""
+    above_zero = value >= 0 if allow_zero else value > 0
+    if not (math.isfinite(value) and above_zero and value <= limit):
+        units = f" {unit}" if unit else ""
+        raise ValueError(f"{name} {value:g}{units} is outside the limits 0..{limit:g}{units}")
 
 
 @dataclass(frozen=True)
@@ -95,6 +113,12 @@ class AssessmentConfig:
             raise ValueError(f"period_steps and horizon must be >= 1, got {self}")
         if not self.loss_of_control_per_h > 0:
             raise ValueError(f"loss-of-control rate must be positive, got {self}")
+        check_limit("position uncertainty", self.position_uncertainty_m, MAX_UNCERTAINTY_M, "m")
+        wind_m_s = math.hypot(*self.wind_m_s)
+        check_limit("wind speed", wind_m_s, MAX_WIND_M_S, "m/s", allow_zero=True)
+        check_limit("loss-of-control rate", self.loss_of_control_per_h, MAX_LOSS_PER_H, "/h")
+        check_limit("risk steps per window T", self.horizon, MAX_HORIZON)
+        check_limit("model steps per risk step N", self.period_steps, MAX_PERIOD_STEPS)
 
     @property
     def risk_period_s(self) -> float:

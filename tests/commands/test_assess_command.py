@@ -87,3 +87,16 @@ def test_mission_off_the_map_is_rejected_and_says_why(tmp_path, capsys):
     assert main(["assess", str(nyc), "--no-gains", "--json", str(out), *FAST]) == 1
     assert json.loads(out.read_text())["reason"] == "outside the hazard map"
     assert "REJECT (outside the hazard map)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("extra", "pattern"),
+    [
+        (["--wind", "1e6", "0"], "wind speed 1e+06 m/s is outside the limits 0..25 m/s"),
+        (["--position-uncertainty", "5000"], "position uncertainty 5000 m is outside"),
+    ],
+)
+def test_assumptions_beyond_limits_are_one_line_errors(capsys, extra, pattern):
+    assert main(["assess", str(SAFE), "--no-gains", *FAST, *extra]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.count("\n") == 1 and pattern in captured.err

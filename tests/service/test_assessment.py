@@ -186,3 +186,19 @@ def test_risk_never_falls_as_the_position_box_grows_past_the_map():
         for m in (5.0, 50.0, 200.0, 290.0, 400.0, 900.0)
     ]  # fmt: skip
     assert all(b >= a * (1 - 1e-9) for a, b in itertools.pairwise(risks)), risks
+
+
+@pytest.mark.parametrize(
+    ("config", "pattern"),
+    [
+        ({"wind_m_s": (1e6, 0.0)}, r"wind speed 1e\+06 m/s is outside the limits 0..25 m/s"),
+        ({"position_uncertainty_m": 5000.0}, r"position uncertainty 5000 m .* 0..1000 m"),
+        ({"position_uncertainty_m": -1.0}, r"position uncertainty -1 m is outside"),
+        ({"position_uncertainty_m": math.nan}, r"position uncertainty nan m is outside"),
+        ({"horizon": 100000}, r"risk steps per window T 100000 is outside the limits 0..500"),
+        ({"loss_of_control_per_h": math.inf}, r"loss-of-control rate inf /h is outside"),
+    ],
+)
+def test_assumptions_beyond_physical_limits_are_refused(config, pattern):
+    with pytest.raises(ValueError, match=pattern):
+        AssessmentConfig(**config)
