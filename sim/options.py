@@ -9,6 +9,7 @@ from pathlib import Path
 __all__ = ["DEFAULT_HOME", "add_arguments"]
 
 DEFAULT_HOME = (39.9526, -75.1652, 12.0)  # Philadelphia City Hall, Center City
+MAX_INSTANCE = 254
 
 
 def _home(text: str) -> tuple[float, float, float]:
@@ -25,10 +26,17 @@ def _speed(text: str) -> float:
     return value
 
 
+def _instance(text: str) -> int:
+    value = int(text)
+    if not 0 <= value <= MAX_INSTANCE:  # system id 1 + i is at most 255
+        raise argparse.ArgumentTypeError(f"instance must be 0..{MAX_INSTANCE}, got {text!r}")
+    return value
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The simulator's command-line options (shared by ``python -m sim`` and the CLI)."""
     parser.add_argument(
-        "--instance", type=int, default=0, help="SITL instance i (ports + i, sysid 1 + i)"
+        "--instance", type=_instance, default=0, help="SITL instance i (ports + i, sysid 1 + i)"
     )
     parser.add_argument(
         "--home",

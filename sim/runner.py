@@ -17,13 +17,12 @@ import signal
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from types import FrameType
 
 import numpy as np
 
 from prreach_gcs.geodesy import LocalFrame
-from prreach_gcs.link import MavlinkEndpoint
+from prreach_gcs.link import MavlinkEndpoint, SigningKeyError, load_signing_key
 from sim.autopilot import Autopilot
 from sim.options import DEFAULT_HOME, add_arguments
 from sim.vehicle import DT_S
@@ -119,26 +118,24 @@ class Simulator:
             port.endpoint.close()
 
 
-def _read_key(path: Path | None) -> bytes | None:
-    if path is None:
-        return None
-    raw = path.read_bytes().strip()
-    return raw if len(raw) == 32 else bytes.fromhex(raw.decode("ascii"))
-
-
 def run(args: argparse.Namespace) -> int:
     """Run a simulator from parsed arguments; returns the exit code."""
     logging.basicConfig(
         level=args.log_level.upper(),
         format=f"%(asctime)s sim[{args.instance}] %(levelname)s %(message)s",
     )
+    try:
+        key = None if args.signing_key is None else load_signing_key(args.signing_key)
+    except SigningKeyError as error:
+        log.error("%s", error)
+        return 2
     config = SimConfig(
         instance=args.instance,
         home=args.home,
         speed=args.speed,
         seed=args.seed,
         gust_steps=args.gust_steps,
-        signing_key=_read_key(args.signing_key),
+        signing_key=key,
     )
     try:
         simulator = Simulator(config)

@@ -13,13 +13,14 @@ import sys
 from pathlib import Path
 from typing import TextIO
 
+from prreach_gcs.commands.paths import check_output_file
 from prreach_gcs.engine.dynamics import PAPER_WIND
 from prreach_gcs.engine.errors import EngineError
 from prreach_gcs.maps.errors import MapDataError
 from prreach_gcs.maps.registry import NamedMap, load_map
 from prreach_gcs.mission import DEFAULT_CRUISE_SPEED_M_S, MissionError, load_mission
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
-from prreach_gcs.store import Verdict
+from prreach_gcs.store import Store, Verdict, create_store
 
 EXIT_ACCEPT, EXIT_REJECT, EXIT_ERROR = 0, 1, 2
 DEFAULTS = AssessmentConfig()
@@ -113,17 +114,31 @@ def run(args: argparse.Namespace) -> int:
             wind_m_s=(args.wind[0], args.wind[1]),
             solve_gains=not args.no_gains,
         )
+        for flag, path in (("--json", args.json), ("--plot", args.plot)):
+            if path not in (None, "-"):
+                check_output_file(path, flag)
         mission = load_mission(args.mission, cruise_speed_m_s=args.cruise_speed)
         named = _geo_map(args.map)
+        store = create_store(args.db) if args.db else None
+    except (MissionError, MapDataError, EngineError, ValueError, OSError) as error:
+        return _error(error)
+    try:
         assessment = assess_mission(
             mission, named.maps, named.frame, config=config, map_name=named.name
         )
-    except (MissionError, MapDataError, EngineError, ValueError, OSError) as error:
-        print(f"prreach-gcs assess: error: {error}", file=sys.stderr)
-        return EXIT_ERROR
-    _print_summary(assessment, sys.stderr if args.json == "-" else sys.stdout)
-    _write_outputs(assessment, named, args)
+        _print_summary(assessment, sys.stderr if args.json == "-" else sys.stdout)
+        _write_outputs(assessment, named, args, store)
+    except (MissionError, EngineError, ValueError, OSError) as error:
+        return _error(error)
+    finally:
+        if store is not None:
+            store.dispose()
     return EXIT_ACCEPT if assessment.verdict is Verdict.ACCEPT else EXIT_REJECT
+
+
+def _error(error: Exception) -> int:
+    print(f"prreach-gcs assess: error: {error}", file=sys.stderr)
+    return EXIT_ERROR
 
 
 def _geo_map(spec: str) -> NamedMap:
@@ -137,7 +152,7 @@ def _geo_map(spec: str) -> NamedMap:
 
 
 def _write_outputs(
-    assessment: MissionAssessment, named: NamedMap, args: argparse.Namespace
+    assessment: MissionAssessment, named: NamedMap, args: argparse.Namespace, store: Store | None
 ) -> None:
     if args.json:
         text = json.dumps(assessment.to_dict(), indent=1)
@@ -150,16 +165,13 @@ def _write_outputs(
 
         outcome = assessment.config.primary_outcome
         plot_assessment(assessment, named.maps[outcome], args.plot, outcome=outcome)
-    if args.db:
+    if store is not None:
         from prreach_gcs.service.records import save_assessment
-        from prreach_gcs.store import create_store
 
-        store = create_store(args.db)
         path = Path(args.mission)
         text = path.read_text(encoding="utf-8")
         file_format = "wpl" if text.lstrip().startswith("QGC WPL") else "plan"
         saved = save_assessment(store, assessment, text, file_format=file_format, name=path.name)
-        store.dispose()
         print(
             f"stored: mission {saved.mission.id}, assessment {saved.assessment.id}, "
             f"{len(saved.gain_sets)} gain sets"

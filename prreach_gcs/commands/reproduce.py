@@ -18,6 +18,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from prreach_gcs.commands.paths import check_output_dir
 from prreach_gcs.engine.dynamics import Cause
 from prreach_gcs.engine.errors import EngineError
 from prreach_gcs.maps.errors import MapDataError
@@ -54,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     names = MAPS if args.map == "all" else (args.map,)
     try:
+        check_output_dir(args.out, "--out")
         results = {name: _reproduce(name, args) for name in names}
     except (EngineError, MapDataError, ValueError) as error:
         print(f"prreach-gcs reproduce: error: {error}", file=sys.stderr)

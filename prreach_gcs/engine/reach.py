@@ -27,6 +27,7 @@ from prreach_gcs.engine.errors import DimensionError, EngineError, GeometryError
 from prreach_gcs.engine.zonotope import Zonotope
 
 __all__ = [
+    "MAX_HORIZON",
     "Conops",
     "Footprints",
     "ReachOperators",
@@ -37,6 +38,8 @@ __all__ = [
     "reach_tangents",
 ]
 
+# Footprints of a T-step window hold ~T^2 gust generators (T = 500: ~25 MB with wind).
+MAX_HORIZON = 500
 XY = np.zeros((2, N_STATES))
 XY[0, 0] = XY[1, 1] = 1.0
 
@@ -69,6 +72,11 @@ class Conops:
         if self.horizon < 1 or self.period_steps < 1:
             raise EngineError(
                 f"horizon ({self.horizon}) and period_steps ({self.period_steps}) must be >= 1"
+            )
+        if self.horizon > MAX_HORIZON:
+            raise EngineError(
+                f"horizon {self.horizon} is over the limit of {MAX_HORIZON} risk steps (a "
+                "window's footprints hold T^2 generators; split a long flight into windows)"
             )
         ref = check_matrix("reference_xy", self.reference_xy, (self.horizon + 1, 2))
         object.__setattr__(self, "reference_xy", ref)

@@ -25,6 +25,7 @@ from prreach_gcs.link.params import (
     float32,
 )
 from prreach_gcs.link.router import Channel, LinkRouter
+from prreach_gcs.link.signing import SigningKeyError, load_signing_key
 
 __all__ = [
     "GAIN_ID_PARAM",
@@ -46,11 +47,13 @@ __all__ = [
     "ParamClient",
     "ParamType",
     "ProtocolError",
+    "SigningKeyError",
     "Transport",
     "decode_param_value",
     "encode_param_value",
     "float32",
     "gain_param_name",
+    "load_signing_key",
     "message_id",
     "upload_gain_set",
     "wait_for",

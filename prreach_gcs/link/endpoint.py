@@ -118,12 +118,19 @@ class MavlinkEndpoint:
         signing_key: bytes | None = None,
         local_host: str = "127.0.0.1",
     ) -> None:
+        if not (1 <= sysid <= 255 and 0 <= compid <= 255):
+            raise ValueError(f"MAVLink system id must be 1..255 and component id 0..255, got "
+                             f"{sysid}, {compid}")  # fmt: skip
+        for port in (local_port, *(() if remote is None else (remote[1],))):
+            if not 0 <= port <= 65535:
+                raise ValueError(f"UDP port {port} is outside 0..65535")
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self._sock.bind((local_host, local_port))
-        except OSError:
+        except OSError as error:
             self._sock.close()
-            raise
+            raise OSError(error.errno, f"cannot bind udp {local_host}:{local_port}: "
+                          f"{error.strerror}") from error  # fmt: skip
         self._sock.setblocking(False)
         self.remote = remote
         self._mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)

@@ -43,7 +43,13 @@ from prreach_gcs.engine.dynamics import (
 from prreach_gcs.engine.errors import EngineError
 from prreach_gcs.engine.hazard import Bounds, HazardMap, OffMapDensity
 from prreach_gcs.engine.optimize import GainSolution, nominal_thresholds, solve_prr
-from prreach_gcs.engine.reach import Footprints, ReachOperators, footprints, reach_operators
+from prreach_gcs.engine.reach import (
+    MAX_HORIZON,
+    Footprints,
+    ReachOperators,
+    footprints,
+    reach_operators,
+)
 from prreach_gcs.engine.risk import leaves_bounds, polygon_batch, step_risk, total_risk
 from prreach_gcs.engine.surrogate import fit_surrogate
 from prreach_gcs.geodesy import LocalFrame
@@ -76,7 +82,6 @@ OFF_MAP_REASON = "outside the hazard map"
 MAX_UNCERTAINTY_M = 1000.0
 MAX_WIND_M_S = 25.0
 MAX_LOSS_PER_H = 3600.0
-MAX_HORIZON = 500
 MAX_PERIOD_STEPS = 1000
 
 

@@ -40,9 +40,24 @@ def open_endpoint(url: str, *, sysid: int, compid: int) -> MavlinkEndpoint:
     if scheme not in ("udpin", "udpout") or not host or not port_text.isdigit():
         raise ValueError(f"MAVLink URL {url!r}: expected udpin:HOST:PORT or udpout:HOST:PORT")
     port = int(port_text)
+    if not 1 <= port <= 65535:
+        raise ValueError(f"MAVLink URL {url!r}: port {port} is outside 1..65535")
     if scheme == "udpin":
         return MavlinkEndpoint(port, None, sysid=sysid, compid=compid, local_host=host)
     return MavlinkEndpoint(0, (host, port), sysid=sysid, compid=compid, local_host="0.0.0.0")
+
+
+def _open_all(urls: Sequence[str], sysid: int, compid: int) -> list[tuple[str, MavlinkEndpoint]]:
+    """An endpoint per URL; none stays open if one cannot be opened."""
+    opened: list[tuple[str, MavlinkEndpoint]] = []
+    try:
+        for url in urls:
+            opened.append((url, open_endpoint(url, sysid=sysid, compid=compid)))
+    except (OSError, ValueError):
+        for _, endpoint in opened:
+            endpoint.close()
+        raise
+    return opened
 
 
 class GroundService:
@@ -64,7 +79,7 @@ class GroundService:
         self.sysid = sysid
         self.solver_pool = ThreadPoolExecutor(workers, thread_name_prefix="prr-solve")
         self.routers = {
-            url: LinkRouter(open_endpoint(url, sysid=sysid, compid=compid)) for url in urls
+            url: LinkRouter(endpoint) for url, endpoint in _open_all(urls, sysid, compid)
         }
         self.sessions: dict[str, VehicleSession] = {}
         self._lock = threading.Lock()

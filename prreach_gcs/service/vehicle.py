@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -62,6 +63,7 @@ HAZARD_MESSAGES = (
 )
 MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED = 0, 2
 MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAX_DEADLINE_S = 10.0  # longer, and the vehicle flies the hazard unanswered meanwhile
 
 
 @dataclass(frozen=True)
@@ -77,6 +79,18 @@ class ServiceConfig:
     arm_validity_s: float = 60.0  # how long an authorisation lasts (COMMAND_ACK result_param2)
     # Detection latency is samples / rate: at PX4's default 1-5 Hz three samples take 0.6-3 s.
     hazard_message_rate_hz: float = 50.0
+
+    def __post_init__(self) -> None:
+        for name in ("response_deadline_s", "heartbeat_timeout_s", "mission_poll_s",
+                     "arm_validity_s", "hazard_message_rate_hz"):  # fmt: skip
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value}")
+        if self.response_deadline_s > MAX_DEADLINE_S:
+            raise ValueError(
+                f"response deadline {self.response_deadline_s:g} s is over the limit of "
+                f"{MAX_DEADLINE_S:g} s"
+            )
 
 
 @dataclass

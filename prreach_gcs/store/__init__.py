@@ -14,7 +14,13 @@ from prreach_gcs.store.models import (
     Vehicle,
     Verdict,
 )
-from prreach_gcs.store.store import NotFoundError, RiskRow, Store, create_store
+from prreach_gcs.store.store import (
+    NotFoundError,
+    RiskRow,
+    Store,
+    StoreUnavailableError,
+    create_store,
+)
 
 __all__ = [
     "DEFAULT_URL",
@@ -30,6 +36,7 @@ __all__ = [
     "NotFoundError",
     "RiskRow",
     "Store",
+    "StoreUnavailableError",
     "Vehicle",
     "Verdict",
     "create_store",

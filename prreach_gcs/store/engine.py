@@ -13,6 +13,7 @@ __all__ = ["DEFAULT_URL", "database_url", "make_engine"]
 
 DEFAULT_URL = "sqlite:///prreach-gcs.db"
 SQLITE_BUSY_TIMEOUT_MS = 30_000
+CONNECT_TIMEOUT_S = 10
 
 
 def database_url(url_or_path: str) -> str:
@@ -31,7 +32,10 @@ def make_engine(url: str, *, schema: str | None = None, echo: bool = False) -> E
         if schema is not None:
             raise ValueError("SQLite has no schemas; use a separate database file instead")
         return _sqlite_engine(url, echo=echo)
-    engine = create_engine(url, echo=echo, pool_pre_ping=True)
+    # A server that does not answer fails the start in seconds, not at the TCP timeout.
+    engine = create_engine(
+        url, echo=echo, pool_pre_ping=True, connect_args={"connect_timeout": CONNECT_TIMEOUT_S}
+    )
     if schema is not None:
         with engine.begin() as connection:
             connection.execute(text(f'CREATE SCHEMA IF NOT EXISTS "{schema}"'))

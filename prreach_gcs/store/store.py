@@ -17,9 +17,11 @@ from typing import Any, TypeVar
 
 import numpy as np
 from sqlalchemy import Engine, Select, select
+from sqlalchemy.engine import make_url
+from sqlalchemy.exc import ArgumentError, InterfaceError, NoSuchModuleError, OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
-from prreach_gcs.store.engine import DEFAULT_URL, make_engine
+from prreach_gcs.store.engine import DEFAULT_URL, database_url, make_engine
 from prreach_gcs.store.models import (
     Assessment,
     AssessmentRisk,
@@ -36,7 +38,7 @@ from prreach_gcs.store.models import (
     utc_now,
 )
 
-__all__ = ["NotFoundError", "RiskRow", "Store", "create_store"]
+__all__ = ["NotFoundError", "RiskRow", "Store", "StoreUnavailableError", "create_store"]
 
 GAIN_SHAPE = (4, 12)
 Row = TypeVar("Row", bound=Base)
@@ -68,10 +70,29 @@ def create_store(
     ``postgresql+psycopg://user@host:5432/db`` selects PostgreSQL; ``schema`` puts every
     table in that PostgreSQL schema (created if missing).
     """
-    store = Store(make_engine(url or DEFAULT_URL, schema=schema, echo=echo))
-    if create_schema:
-        store.create_all()
+    url = url or DEFAULT_URL
+    try:
+        store = Store(make_engine(url, schema=schema, echo=echo))
+        if create_schema:
+            store.create_all()
+    except (ArgumentError, NoSuchModuleError) as error:
+        raise ValueError(f"--db {url!r} is not a database URL or SQLite file path") from error
+    except (OperationalError, InterfaceError) as error:
+        reason = str(error.orig or error).strip().splitlines()[0]
+        raise StoreUnavailableError(f"cannot open the database {_shown(url)}: {reason}") from error
     return store
+
+
+def _shown(url: str) -> str:
+    """``url`` with any password masked, for messages."""
+    try:
+        return make_url(database_url(url)).render_as_string(hide_password=True)
+    except ArgumentError:
+        return url
+
+
+class StoreUnavailableError(ConnectionError):
+    """The database cannot be reached or opened (server down, bad credentials, bad file)."""
 
 
 class Store:

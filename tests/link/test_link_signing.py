@@ -25,6 +25,7 @@ def signed_sim(sims, tmp_path):
     key = os.urandom(32)
     key_file = tmp_path / "gcs.key"
     key_file.write_text(key.hex())
+    key_file.chmod(0o600)
     return sims.start(extra_args=("--signing-key", str(key_file))), key
 
 
