@@ -123,6 +123,7 @@ class VehicleSession:
         self.config = config or ServiceConfig()
         self.clock, self.solver_pool = clock, solver_pool
         self.vehicle_id = store.upsert_vehicle(key, system_id=sysid).id
+        store.close_open_flights(self.vehicle_id)  # left open by a service that was killed
         self.detector = HazardDetector(self.config.hazards, clock=clock)
         self.home: Home | None = None
         self._home_frame: LocalFrame | None = None
@@ -214,9 +215,13 @@ class VehicleSession:
         self._armed = armed
 
     def _home_position(self, message: Message, _now_s: float) -> None:
-        home = Home(
-            message["latitude"] / 1e7, message["longitude"] / 1e7, message["altitude"] / 1e3
-        )
+        try:
+            home = Home(
+                message["latitude"] / 1e7, message["longitude"] / 1e7, message["altitude"] / 1e3
+            )
+        except MissionError as error:  # the vehicle's data, not our bug: one line, no trace
+            log.warning("vehicle %d: HOME_POSITION ignored: %s", self.sysid, error)
+            return
         if home != self.home:
             self.home = home
             # Building the transformers takes tens of ms: once per home, not per hazard.
@@ -317,6 +322,8 @@ class VehicleSession:
         content = format_plan(mission)
         record = self.store.add_mission(content, name=f"vehicle {self.sysid}")
         self.mission_record_id = record.id
+        if self.flight_id is not None:  # armed before the mission was known (a restart)
+            self.store.set_flight_mission(self.flight_id, record.id)
         self._event(EventKind.MISSION_CHANGED, mission_id=record.id, sha256=mission.digest())
         config = self.config.assessment
         try:

@@ -16,7 +16,7 @@ from datetime import datetime
 from typing import Any, TypeVar
 
 import numpy as np
-from sqlalchemy import Engine, Select, select
+from sqlalchemy import Engine, Select, func, select
 from sqlalchemy.engine import make_url
 from sqlalchemy.exc import ArgumentError, InterfaceError, NoSuchModuleError, OperationalError
 from sqlalchemy.orm import Session, sessionmaker
@@ -316,6 +316,36 @@ class Store:
         with self.session() as session:
             flight = self._get_in(session, Flight, flight_id)
             flight.ended_at = ended_at or utc_now()
+            session.flush()
+            return flight
+
+    def close_open_flights(self, vehicle_id: int) -> list[Flight]:
+        """End the vehicle's flights left open by a service that died (kill -9, power cut).
+
+        Each ends at the vehicle's last event since the flight started (the last moment the
+        service knew of it), or at its start when there is none.
+        """
+        with self.session() as session:
+            flights = session.scalars(
+                select(Flight).where(Flight.vehicle_id == vehicle_id, Flight.ended_at.is_(None))
+            ).all()
+            for flight in flights:
+                last = session.scalar(
+                    select(func.max(Event.wall_time)).where(
+                        Event.vehicle_id == vehicle_id, Event.wall_time >= flight.started_at
+                    )
+                )
+                flight.ended_at = last or flight.started_at
+            session.flush()
+            return list(flights)
+
+    def set_flight_mission(self, flight_id: int, mission_id: int) -> Flight:
+        """Attach the mission to a flight that started without one (armed before the mission
+        was synced, e.g. after a restart); a flight's known mission is never rewritten."""
+        with self.session() as session:
+            flight = self._get_in(session, Flight, flight_id)
+            if flight.mission_id is None:
+                flight.mission_id = mission_id
             session.flush()
             return flight
 

@@ -240,3 +240,21 @@ def test_a_bare_path_is_an_sqlite_file(tmp_path):
     store.engine.dispose()
     again = create_store(str(path))
     assert [v.system_id for v in again.vehicles()] == [1]
+
+
+def test_flights_left_open_are_closed_at_their_last_event(store):
+    vehicle = store.upsert_vehicle("udpin:x#1", system_id=1)
+    other = store.upsert_vehicle("udpin:x#2", system_id=2)
+    open_one = store.start_flight(vehicle.id)
+    store.record_event("connected", vehicle_id=vehicle.id, flight_id=open_one.id)
+    last = store.record_event("disconnected", vehicle_id=vehicle.id)
+    elsewhere = store.start_flight(other.id)
+    (closed,) = store.close_open_flights(vehicle.id)
+    assert closed.id == open_one.id and store.flight(open_one.id).ended_at == last.wall_time
+    assert store.flight(elsewhere.id).ended_at is None  # another vehicle's flight is its own
+    assert store.close_open_flights(vehicle.id) == []
+    mission = store.add_mission("QGC WPL 110\n", file_format="wpl")
+    later = store.add_mission("QGC WPL 110\n0\t1\n", file_format="wpl")
+    store.set_flight_mission(elsewhere.id, mission.id)
+    store.set_flight_mission(elsewhere.id, later.id)
+    assert store.flight(elsewhere.id).mission_id == mission.id

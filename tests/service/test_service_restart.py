@@ -1,0 +1,79 @@
+"""What a killed service leaves behind is repaired by the next one (issue 12)."""
+
+from __future__ import annotations
+
+import logging
+
+from prreach_gcs.link import CommandClient, MavlinkEndpoint, MissionClient, wait_for
+from prreach_gcs.maps import load_map
+from prreach_gcs.mission import load_mission
+from prreach_gcs.service.assessment import AssessmentConfig
+from prreach_gcs.service.convert import link_items_from_mission
+from prreach_gcs.service.server import GroundService
+from prreach_gcs.service.vehicle import ServiceConfig
+from prreach_gcs.store import create_store
+from tests.service.test_service_sim import ARM, MALL, MALL_HOME, SERVICE_SYSID, wait_until
+
+FAST = ServiceConfig(
+    assessment=AssessmentConfig(period_steps=20, horizon=10, solve_gains=False), mission_poll_s=2.0
+)
+
+
+def test_a_flight_left_open_is_closed_and_the_next_flight_gets_its_mission(sims, tmp_path):
+    sim = sims.start(speed=1.0, extra_args=("--home", MALL_HOME))
+    vehicle, url = 1 + sim.instance, f"udpin:127.0.0.1:{sim.ports['gcs_client']}"
+    store = create_store(f"sqlite:///{tmp_path / 'service.db'}")
+    # What kill -9 of the last service left: the vehicle's flight, never ended.
+    record = store.upsert_vehicle(f"{url}#{vehicle}", system_id=vehicle)
+    stale = store.start_flight(record.id)
+    operator = MavlinkEndpoint(
+        sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]), sysid=250, compid=190
+    )
+    assert wait_for(operator, lambda m: m.name == "HEARTBEAT", 15.0), sim.log_text()
+    MissionClient(operator, vehicle).upload(link_items_from_mission(load_mission(MALL)))
+    assert CommandClient(operator, vehicle).long(ARM, 1.0).accepted  # armed before we start
+    service = GroundService(
+        [url], store=store, hazard_map=load_map("default"), config=FAST, sysid=SERVICE_SYSID
+    ).start()
+    try:
+        wait_until(lambda: store.flight(stale.id).ended_at is not None, 15.0, "stale flight closed")
+        wait_until(
+            lambda: [f for f in store.flights(vehicle_id=record.id)[1:] if f.mission_id],
+            30.0,
+            "the new flight with its mission",
+            store,
+            sim,
+        )
+    finally:
+        service.stop()
+        operator.close()
+        store.dispose()
+
+
+def test_a_bad_home_position_is_one_log_line(sims, tmp_path, caplog):
+    sim = sims.start(speed=1.0)
+    vehicle, url = 1 + sim.instance, f"udpin:127.0.0.1:{sim.ports['gcs_client']}"
+    store = create_store(f"sqlite:///{tmp_path / 'service.db'}")
+    service = GroundService(
+        [url], store=store, hazard_map=load_map("default"), config=FAST, sysid=SERVICE_SYSID
+    ).start()
+    try:
+        wait_until(lambda: service.session(vehicle), 15.0, "a vehicle session")
+        # A HOME_POSITION with latitude 100 degrees, in the vehicle's name.
+        with MavlinkEndpoint(0, ("127.0.0.1", sim.ports["gcs_client"]), sysid=vehicle,
+                             compid=1) as spoofer, caplog.at_level(logging.WARNING):  # fmt: skip
+            for _ in range(3):
+                spoofer.send("HOME_POSITION", latitude=1_000_000_000, longitude=0, altitude=0,
+                             x=0, y=0, z=0, q=[1, 0, 0, 0], approach_x=0, approach_y=0,
+                             approach_z=0)  # fmt: skip
+            wait_until(
+                lambda: [r for r in caplog.records if "HOME_POSITION" in r.getMessage()],
+                10.0,
+                "the warning",
+            )
+        lines = [r for r in caplog.records if "HOME_POSITION" in r.getMessage()]
+        assert all("ignored" in r.getMessage() and r.exc_info is None for r in lines), lines
+        assert not [r for r in caplog.records if r.exc_info], "no traceback"
+    finally:
+        service.stop()
+        store.dispose()
