@@ -21,6 +21,7 @@ import numpy as np
 
 from prreach_gcs.engine.hazard import Bounds, GridMap
 from prreach_gcs.geodesy import LocalFrame
+from prreach_gcs.inputs import MAX_MAP_FILE_BYTES, FileTooLargeError, check_file_size
 from prreach_gcs.maps.errors import MapDataError
 from prreach_gcs.maps.grids import check_lambda
 
@@ -57,7 +58,9 @@ def load_bundle(path: str | Path) -> MapBundle:
     """Read a bundle written by :func:`save_bundle`."""
     source = str(path)
     try:
+        check_file_size(source, MAX_MAP_FILE_BYTES)
         with np.load(source, allow_pickle=False) as data:
+            _check_unpacked_size(source, data)
             contents = {name: data[name] for name in data.files}
     except (OSError, ValueError) as error:
         raise MapDataError(f"{source}: not a readable map bundle ({error})") from error
@@ -83,6 +86,15 @@ def load_bundle(path: str | Path) -> MapBundle:
     except ValueError as error:
         raise MapDataError(f"{source}: field 'meta' is not JSON ({error})") from error
     return MapBundle(maps=maps, extent=extent, frame=frame, meta=meta)
+
+
+def _check_unpacked_size(source: str, data: np.lib.npyio.NpzFile) -> None:
+    """A compressed bundle must not unpack past the limit either (a zip bomb)."""
+    unpacked = sum(info.file_size for info in data.zip.infolist())
+    if unpacked > MAX_MAP_FILE_BYTES:
+        raise FileTooLargeError(
+            f"{source}: unpacks to over the size limit of {MAX_MAP_FILE_BYTES / 2**20:g} MiB"
+        )
 
 
 def _grid_values(source: str, name: str, values: np.ndarray, ndim: int = 2) -> np.ndarray:

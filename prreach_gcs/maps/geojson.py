@@ -20,6 +20,7 @@ from shapely.errors import GEOSException
 from shapely.geometry import shape
 
 from prreach_gcs.geodesy import LocalFrame
+from prreach_gcs.inputs import MAX_MAP_FILE_BYTES, FileTooLargeError, read_limited
 from prreach_gcs.maps.errors import MapDataError
 
 __all__ = ["FeatureSet", "polygonal_part", "read_geojson"]
@@ -151,8 +152,9 @@ def read_geojson(
 
 def _feature_list(source: str) -> list:
     try:
-        with open(source, encoding="utf-8") as handle:
-            document = json.load(handle)
+        document = json.loads(read_limited(source, MAX_MAP_FILE_BYTES))
+    except FileTooLargeError as error:
+        raise MapDataError(str(error)) from None
     except OSError as error:
         raise MapDataError(f"{source}: cannot read the file ({error.strerror})") from error
     except (json.JSONDecodeError, UnicodeDecodeError) as error:

@@ -17,6 +17,12 @@ import numpy as np
 import shapely
 
 from prreach_gcs.engine.hazard import Bounds, GridMap
+from prreach_gcs.inputs import (
+    MAX_MAP_FILE_BYTES,
+    FileTooLargeError,
+    check_file_size,
+    read_limited,
+)
 from prreach_gcs.maps.errors import MapDataError
 
 __all__ = [
@@ -34,7 +40,9 @@ def load_grid_csv(path: str | Path, extent: Bounds) -> GridMap:
     """A grid map from a CSV of numbers, first row = lowest ``y`` (``origin='lower'``)."""
     source = str(path)
     try:
-        rows = Path(source).read_text(encoding="utf-8").splitlines()
+        rows = read_limited(source, MAX_MAP_FILE_BYTES).decode("utf-8").splitlines()
+    except (FileTooLargeError, UnicodeDecodeError) as error:
+        raise MapDataError(f"{source}: {error}") from None
     except OSError as error:
         raise MapDataError(f"{source}: cannot read the file ({error.strerror})") from error
     values = [_csv_row(source, number, line) for number, line in enumerate(rows, 1) if line.strip()]
@@ -62,6 +70,7 @@ def load_grid_npy(path: str | Path, extent: Bounds) -> GridMap:
     """A grid map from a 2-D ``.npy`` array (``values[iy, ix]``, rows from low ``y``)."""
     source = str(path)
     try:
+        check_file_size(source, MAX_MAP_FILE_BYTES)
         values = np.load(source, allow_pickle=False)
     except (OSError, ValueError) as error:
         raise MapDataError(f"{source}: not a readable .npy array ({error})") from error

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from prreach_gcs.geodesy import LocalFrame
+from prreach_gcs.inputs import MAX_MISSION_FILE_BYTES, FileTooLargeError, read_limited
 from prreach_gcs.mission.errors import MissionError, MissionFormatError
 from prreach_gcs.mission.limits import MAX_ITEMS, check_speed
 
@@ -194,9 +195,13 @@ def check_coordinates(
 def read_text(path: Path) -> str:
     """A mission file's text; non-UTF-8 content is a format error naming the file."""
     try:
-        return path.read_text(encoding="utf-8")
+        return read_limited(path, MAX_MISSION_FILE_BYTES).decode("utf-8")
     except UnicodeDecodeError as error:
         raise MissionFormatError(str(path), f"not UTF-8 text ({error.reason})") from error
+    except FileTooLargeError:
+        raise MissionFormatError(
+            str(path), f"over the size limit of {MAX_MISSION_FILE_BYTES / 2**20:g} MiB"
+        ) from None
 
 
 def _nan_to_none(value: float) -> float | None:

@@ -191,3 +191,28 @@ def test_bundle_with_text_values_is_refused(tmp_path):
              map_person=np.array([["a", "b"]]))  # fmt: skip
     with pytest.raises(MapDataError, match=r"'map_person' must be a 2-D numeric array"):
         load_bundle(path)
+
+
+def test_map_files_over_the_size_limit_are_refused(tmp_path, monkeypatch):
+    import prreach_gcs.maps.bundle as bundle
+    import prreach_gcs.maps.grids as grids
+
+    with pytest.raises(MapDataError, match=r"/dev/zero: .*over the size limit of 256 MiB"):
+        load_grid_csv("/dev/zero", EXTENT)
+    with pytest.raises(MapDataError, match=r"/dev/zero: .*not a regular file"):
+        load_grid_npy("/dev/zero", EXTENT)
+    with pytest.raises(MapDataError, match=r"/dev/zero: .*over the size limit"):
+        read_geojson("/dev/zero")
+    # A bundle that is small on disk but unpacks past the limit (a zip bomb).
+    monkeypatch.setattr(bundle, "MAX_MAP_FILE_BYTES", 2**20)
+    monkeypatch.setattr(grids, "MAX_MAP_FILE_BYTES", 2**20)
+    bomb = tmp_path / "bomb.npz"
+    np.savez_compressed(bomb, extent=np.array(EXTENT), home=np.array([]), meta=np.array("{}"),
+                        map_person=np.zeros((512, 512)))  # fmt: skip
+    assert bomb.stat().st_size < 2**20
+    with pytest.raises(MapDataError, match=r"bomb\.npz: .*unpacks to over the size limit of 1 MiB"):
+        load_bundle(bomb)
+    big = tmp_path / "big.npy"
+    np.save(big, np.zeros((512, 512)))
+    with pytest.raises(MapDataError, match=r"big\.npy: .*over the size limit of 1 MiB"):
+        load_grid_npy(big, EXTENT)

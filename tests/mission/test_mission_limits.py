@@ -60,3 +60,14 @@ def test_too_many_items_are_refused():
 def test_a_mission_within_the_limits_expands():
     legs = mission_legs(Mission(HOME, (TAKEOFF, waypoint(), waypoint(alt=0.0, command=21)), 5.0))
     assert len(legs) == 3 and legs[-1].end_ned_m[2] == pytest.approx(legs[0].start_ned_m[2])
+
+
+def test_a_mission_file_over_the_size_limit_is_refused_before_it_is_read(tmp_path):
+    from prreach_gcs.mission import load_mission
+
+    with pytest.raises(MissionError, match=r"/dev/zero: over the size limit of 4 MiB"):
+        load_mission("/dev/zero")  # endless: only a bounded read returns
+    big = tmp_path / "big.plan"
+    big.write_bytes(b" " * (4 * 2**20 + 1))
+    with pytest.raises(MissionError, match=r"big\.plan: over the size limit"):
+        load_mission(big)
