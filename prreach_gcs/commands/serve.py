@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 import sys
 import threading
@@ -24,6 +25,7 @@ from prreach_gcs.store import DEFAULT_URL as DEFAULT_DB
 from prreach_gcs.store import Event, Store, create_store
 
 DEFAULTS = ServiceConfig()
+STOP_GRACE_S = 3.0
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -103,9 +105,27 @@ def run(args: argparse.Namespace) -> int:
     try:
         _tail_events(store, stop, args.duration)
     finally:
-        service.stop()
-        store.dispose()
+        _stop_within(service, store, STOP_GRACE_S)
     return 0
+
+
+def _stop_within(service: GroundService, store: Store, grace_s: float) -> None:
+    """Stop the service, or leave the process once ``grace_s`` has passed.
+
+    An assessment or solve under way cannot be interrupted and may run for a minute; a
+    SIGTERM must not wait for it (systemd and Docker kill after ~10 s anyway).  Every record
+    is already committed when written, and an abandoned assessment is redone on the next
+    start, so nothing is lost by leaving.
+    """
+    stopper = threading.Thread(target=service.stop, name="stop", daemon=True)
+    stopper.start()
+    stopper.join(grace_s)
+    if stopper.is_alive():
+        print(f"prreach-gcs serve: work still running after {grace_s:g} s abandoned",
+              file=sys.stderr, flush=True)  # fmt: skip
+        sys.stdout.flush()
+        os._exit(0)  # worker threads would otherwise be joined at exit
+    store.dispose()
 
 
 def _tail_events(store: Store, stop: threading.Event, duration_s: float | None) -> None:
