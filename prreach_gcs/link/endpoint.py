@@ -8,30 +8,76 @@ owns a UDP socket (bind local, ``sendto`` remote) and uses pymavlink only as a c
 generated dialect never leaks into callers.
 
 MAVLink 2 signing: with ``signing_key`` set, outgoing frames are signed and incoming frames
-are checked.  Unsigned or badly signed frames are still delivered with ``signed=False`` so the
-caller decides what to accept (the simulator refuses unsigned commands and gain writes on a
-signed link, and accepts telemetry requests).
+are checked.  ``accept_unsigned(msg_id)`` decides which unsigned or badly signed frames are
+delivered at all (the ground service takes only what PX4 itself takes unsigned,
+:data:`PX4_UNSIGNED_MESSAGES`); without it they are delivered with ``signed=False`` and the
+caller decides (the simulator, which logs what it refuses).  A link whose peer signs with
+another key, or signs while we have none, says so once in the log.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
+import hmac
 import logging
 import select
 import socket
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
-__all__ = ["MAVLINK_EPOCH_UNIX_S", "MavlinkEndpoint", "Message", "Transport"]
+__all__ = [
+    "MAVLINK_EPOCH_UNIX_S",
+    "PX4_UNSIGNED_MESSAGES",
+    "MavlinkEndpoint",
+    "Message",
+    "Transport",
+    "px4_accepts_unsigned",
+]
 
 log = logging.getLogger(__name__)
 
 MAVLINK_EPOCH_UNIX_S = 1_420_070_400  # signing timestamps count 10 us ticks from 2015-01-01
 _CLASSES = {cls.msgname: cls for cls in mavlink.mavlink_map.values()}
 _MAX_DATAGRAM = 65_535
+_SIGNED_FLAG = 0x01  # MAVLINK_IFLAG_SIGNED
+# What PX4 accepts unsigned on a link that requires signing (mavlink_sign_control.cpp,
+# ``unsigned_messages``): RADIO_STATUS, ADSB_VEHICLE, COLLISION.  Not HEARTBEAT.
+PX4_UNSIGNED_MESSAGES = frozenset({109, 246, 247})
+
+
+def px4_accepts_unsigned(msg_id: int) -> bool:
+    return msg_id in PX4_UNSIGNED_MESSAGES
+
+
+class _MAVLink(mavlink.MAVLink):
+    """pymavlink's codec with the signature checked before the timestamp is recorded.
+
+    pymavlink 2.4 stores a new stream's timestamp before it compares the signature, so a few
+    forged frames with a timestamp far in the future make every genuine frame of that stream
+    "old" and drop it.  Here a frame moves no timestamp unless its signature verifies.
+    """
+
+    def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:
+        signing = self.signing
+        digest = hashlib.sha256(bytes(signing.secret_key) + bytes(msgbuf[:-6])).digest()[:6]
+        if not hmac.compare_digest(digest, bytes(msgbuf[-6:])):
+            return False
+        low, high = self.mav_sign_unpacker.unpack(msgbuf[-12:-6])
+        timestamp = low + (high << 32)
+        stream = (msgbuf[-13], srcSystem, srcComponent)
+        last = signing.stream_timestamps.get(stream)
+        if last is not None and timestamp <= last:
+            return False  # a replay
+        if last is None and timestamp + 6_000_000 < signing.timestamp:
+            return False  # a new stream more than a minute behind us
+        signing.stream_timestamps[stream] = timestamp
+        signing.timestamp = max(signing.timestamp, timestamp)
+        return True
 
 
 @dataclass(frozen=True)
@@ -46,7 +92,8 @@ class Message:
     sysid: int
     compid: int
     fields: dict[str, Any] = field(default_factory=dict)
-    signed: bool = False
+    signed: bool = False  # carried a signature that verified with the link's key
+    carried_signature: bool = False  # carried one at all (valid or not)
 
     def __getitem__(self, key: str) -> Any:
         return self.fields[key]
@@ -106,6 +153,9 @@ class MavlinkEndpoint:
         32-byte MAVLink 2 signing key, or ``None`` for an unsigned link.
     local_host
         Address to bind; ``127.0.0.1`` keeps simulator links off the network.
+    accept_unsigned
+        With a key: which message ids are delivered unsigned (or badly signed); ``None``
+        delivers every frame, flagged ``signed=False`` when it did not verify.
     """
 
     def __init__(
@@ -117,6 +167,7 @@ class MavlinkEndpoint:
         compid: int,
         signing_key: bytes | None = None,
         local_host: str = "127.0.0.1",
+        accept_unsigned: Callable[[int], bool] | None = None,
     ) -> None:
         if not (1 <= sysid <= 255 and 0 <= compid <= 255):
             raise ValueError(f"MAVLink system id must be 1..255 and component id 0..255, got "
@@ -133,25 +184,33 @@ class MavlinkEndpoint:
                           f"{error.strerror}") from error  # fmt: skip
         self._sock.setblocking(False)
         self.remote = remote
-        self._mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self._mav = _MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self._mav.robust_parsing = True
         self.signing = signing_key is not None
         if signing_key is not None:
-            self._setup_signing(signing_key)
+            self._setup_signing(signing_key, accept_unsigned)
         self.sent = 0
         self.received = 0
         self.bad_frames = 0
         self._unread: list[Message] = []
+        self._warned_signatures = False
 
-    def _setup_signing(self, key: bytes) -> None:
+    def _setup_signing(self, key: bytes, accept: Callable[[int], bool] | None) -> None:
         if len(key) != 32:
             raise ValueError(f"MAVLink signing key must be 32 bytes, got {len(key)}")
         signing = self._mav.signing
         signing.secret_key = key
         signing.sign_outgoing = True
         signing.timestamp = int((time.time() - MAVLINK_EPOCH_UNIX_S) * 100_000)
-        # Deliver unsigned frames flagged ``signed=False``; the application decides.
-        signing.allow_unsigned_callback = lambda _mav, _msg_id: True
+        if accept is None:  # deliver every frame, flagged ``signed=False``: the caller decides
+            signing.allow_unsigned_callback = lambda _mav, _msg_id: True
+        else:
+            signing.allow_unsigned_callback = lambda _mav, msg_id: accept(msg_id)
+
+    @property
+    def rejected_unsigned(self) -> int:
+        """Frames dropped for a missing or bad signature (with ``accept_unsigned``)."""
+        return int(self._mav.signing.reject_count)
 
     @property
     def local_port(self) -> int:
@@ -214,6 +273,7 @@ class MavlinkEndpoint:
             log.debug("unparseable datagram (%d bytes): %s", len(data), error)
             self.bad_frames += 1
             return []
+        self._warn_about_signatures(parsed)
         out: list[Message] = []
         for raw in parsed:
             if raw.get_type() == "BAD_DATA" or raw.get_type().startswith("UNKNOWN"):
@@ -229,10 +289,34 @@ class MavlinkEndpoint:
                     compid=int(raw.get_srcComponent()),
                     fields=fields,
                     signed=bool(getattr(raw, "_signed", False)),
+                    carried_signature=bool(raw._header.incompat_flags & _SIGNED_FLAG),
                 )
             )
         self.received += len(out)
         return out
+
+    def _warn_about_signatures(self, parsed: list[Any]) -> None:
+        """Once per link: the peer signs but we have no key, or its signatures do not verify."""
+        if self._warned_signatures:
+            return
+        signing = self._mav.signing
+        if self.signing and signing.badsig_count:
+            log.warning(
+                "udp :%d: frames carry signatures that do not verify with this link's signing "
+                "key (a wrong key?)",
+                self.local_port,
+            )
+            self._warned_signatures = True
+        elif not self.signing and any(
+            raw.get_type() != "BAD_DATA" and raw._header.incompat_flags & _SIGNED_FLAG
+            for raw in parsed
+        ):
+            log.warning(
+                "udp :%d: the peer signs its frames but this link has no signing key; its "
+                "commands and parameter writes will be refused",
+                self.local_port,
+            )
+            self._warned_signatures = True
 
     def _forget_partial_frame(self) -> None:
         # A UDP datagram carries whole frames.  pymavlink's parser is a byte stream and
