@@ -14,7 +14,9 @@ import os
 import signal
 import sys
 import threading
+from collections.abc import Sequence
 
+from prreach_gcs.link import load_signing_key
 from prreach_gcs.maps.errors import MapDataError
 from prreach_gcs.maps.registry import load_map
 from prreach_gcs.service.assessment import AssessmentConfig
@@ -73,6 +75,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=245,
         help="our MAVLink system id (set the vehicle's COM_ARM_AUTH_ID to it)",
     )
+    parser.add_argument(
+        "--signing-key",
+        action="append",
+        metavar="[URL=]FILE",
+        help="MAVLink 2 signing key file (32 raw bytes or 64 hex digits, mode 600) for every "
+        "link, or URL=FILE for one; repeatable (see docs/link.md)",
+    )
     parser.add_argument("--duration", type=float, default=None, help="stop after SECONDS")
     parser.set_defaults(func=run)
 
@@ -86,13 +95,16 @@ def run(args: argparse.Namespace) -> int:
             hazards=HazardConfig(wind_threshold_m_s=args.wind_threshold),
             response_deadline_s=args.deadline,
         )
+        urls = args.mavlink or [DEFAULT_URL]
+        keys = signing_keys(args.signing_key or [], urls)
         store = create_store(args.db)
         service = GroundService(
-            args.mavlink or [DEFAULT_URL],
+            urls,
             store=store,
             hazard_map=hazard_map,
             config=config,
             sysid=args.sysid,
+            signing_keys=keys,
         )
     except (MapDataError, ValueError, OSError) as error:
         print(f"prreach-gcs serve: error: {error}", file=sys.stderr)
@@ -107,6 +119,20 @@ def run(args: argparse.Namespace) -> int:
     finally:
         _stop_within(service, store, STOP_GRACE_S)
     return 0
+
+
+def signing_keys(specs: Sequence[str], urls: Sequence[str]) -> dict[str, bytes]:
+    """``FILE`` keys every link, ``URL=FILE`` one of ``urls`` (later specs win)."""
+    keys: dict[str, bytes] = {}
+    for spec in specs:
+        url, separator, path = spec.partition("=")
+        if not separator:
+            keys.update(dict.fromkeys(urls, load_signing_key(spec)))
+        elif url in urls:
+            keys[url] = load_signing_key(path)
+        else:
+            raise ValueError(f"--signing-key {spec}: {url} is not one of the --mavlink links")
+    return keys
 
 
 def _stop_within(service: GroundService, store: Store, grace_s: float) -> None:

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
 from prreach_gcs.link import LinkRouter, MavlinkEndpoint
+from prreach_gcs.link.endpoint import px4_accepts_unsigned
 from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.service.vehicle import ServiceConfig, VehicleSession
 from prreach_gcs.store import Store
@@ -33,8 +34,14 @@ AUTOPILOT_COMPONENT = 1
 SWITCH_INTERVAL_S = 0.0005
 
 
-def open_endpoint(url: str, *, sysid: int, compid: int) -> MavlinkEndpoint:
-    """An endpoint for ``udpin:HOST:PORT`` or ``udpout:HOST:PORT``."""
+def open_endpoint(
+    url: str, *, sysid: int, compid: int, signing_key: bytes | None = None
+) -> MavlinkEndpoint:
+    """An endpoint for ``udpin:HOST:PORT`` or ``udpout:HOST:PORT``.
+
+    With ``signing_key`` it signs everything it sends and delivers only frames whose
+    signature verifies, and what PX4 itself accepts unsigned (RADIO_STATUS and the like).
+    """
     scheme, _, address = url.partition(":")
     host, _, port_text = address.rpartition(":")
     if scheme not in ("udpin", "udpout") or not host or not port_text.isdigit():
@@ -42,17 +49,26 @@ def open_endpoint(url: str, *, sysid: int, compid: int) -> MavlinkEndpoint:
     port = int(port_text)
     if not 1 <= port <= 65535:
         raise ValueError(f"MAVLink URL {url!r}: port {port} is outside 1..65535")
+    signing = {
+        "signing_key": signing_key,
+        "accept_unsigned": None if signing_key is None else px4_accepts_unsigned,
+    }
     if scheme == "udpin":
-        return MavlinkEndpoint(port, None, sysid=sysid, compid=compid, local_host=host)
-    return MavlinkEndpoint(0, (host, port), sysid=sysid, compid=compid, local_host="0.0.0.0")
+        return MavlinkEndpoint(port, None, sysid=sysid, compid=compid, local_host=host, **signing)
+    return MavlinkEndpoint(
+        0, (host, port), sysid=sysid, compid=compid, local_host="0.0.0.0", **signing
+    )
 
 
-def _open_all(urls: Sequence[str], sysid: int, compid: int) -> list[tuple[str, MavlinkEndpoint]]:
+def _open_all(
+    urls: Sequence[str], sysid: int, compid: int, keys: Mapping[str, bytes]
+) -> list[tuple[str, MavlinkEndpoint]]:
     """An endpoint per URL; none stays open if one cannot be opened."""
     opened: list[tuple[str, MavlinkEndpoint]] = []
     try:
         for url in urls:
-            opened.append((url, open_endpoint(url, sysid=sysid, compid=compid)))
+            endpoint = open_endpoint(url, sysid=sysid, compid=compid, signing_key=keys.get(url))
+            opened.append((url, endpoint))
     except (OSError, ValueError):
         for _, endpoint in opened:
             endpoint.close()
@@ -73,13 +89,15 @@ class GroundService:
         sysid: int = 245,
         compid: int = 190,
         workers: int = 2,
+        signing_keys: Mapping[str, bytes] | None = None,
     ) -> None:
         self.store, self.map = store, hazard_map
         self.config = config or ServiceConfig()
         self.sysid = sysid
         self.solver_pool = ThreadPoolExecutor(workers, thread_name_prefix="prr-solve")
         self.routers = {
-            url: LinkRouter(endpoint) for url, endpoint in _open_all(urls, sysid, compid)
+            url: LinkRouter(endpoint)
+            for url, endpoint in _open_all(urls, sysid, compid, signing_keys or {})
         }
         self.sessions: dict[str, VehicleSession] = {}
         self._lock = threading.Lock()

@@ -81,3 +81,17 @@ def test_sim_refuses_an_empty_signing_key_file(tmp_path, caplog):
     empty.touch(mode=0o600)
     assert main(["sim", "--signing-key", str(empty), "--duration", "0.1"]) == 2
     assert f"signing key {empty}: expected 32 raw bytes or 64 hex digits" in caplog.text
+
+
+def test_serve_names_a_missing_or_readable_signing_key(capsys, tmp_path):
+    argv = ["serve", "--db", str(tmp_path / "s.db"), "--duration", "3"]
+    missing = tmp_path / "missing.key"
+    _one_line_error(capsys, [*argv, "--signing-key", str(missing)],
+                    f"signing key {missing}: No such file or directory")  # fmt: skip
+    readable = tmp_path / "open.key"
+    readable.write_text("ab" * 32)
+    readable.chmod(0o644)
+    _one_line_error(capsys, [*argv, "--signing-key", str(readable)],
+                    f"permissions 0644 let others read it; run chmod 600 {readable}")  # fmt: skip
+    _one_line_error(capsys, [*argv, "--signing-key", f"udpin:1.2.3.4:5={readable}"],
+                    "udpin:1.2.3.4:5 is not one of the --mavlink links")  # fmt: skip
