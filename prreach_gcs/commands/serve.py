@@ -82,6 +82,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="MAVLink 2 signing key file (32 raw bytes or 64 hex digits, mode 600) for every "
         "link, or URL=FILE for one; repeatable (see docs/link.md)",
     )
+    parser.add_argument(
+        "--vehicle",
+        type=int,
+        action="append",
+        metavar="SYSID",
+        help="serve this vehicle system id on each link (repeatable, at most 8); default: the "
+        "first autopilot each link hears, and no other",
+    )
     parser.add_argument("--duration", type=float, default=None, help="stop after SECONDS")
     parser.set_defaults(func=run)
 
@@ -105,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
             config=config,
             sysid=args.sysid,
             signing_keys=keys,
+            vehicles=args.vehicle or (),
         )
     except (MapDataError, ValueError, OSError) as error:
         print(f"prreach-gcs serve: error: {error}", file=sys.stderr)

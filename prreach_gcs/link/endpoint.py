@@ -94,6 +94,7 @@ class Message:
     fields: dict[str, Any] = field(default_factory=dict)
     signed: bool = False  # carried a signature that verified with the link's key
     carried_signature: bool = False  # carried one at all (valid or not)
+    peer: tuple[str, int] | None = None  # the UDP address it came from
 
     def __getitem__(self, key: str) -> Any:
         return self.fields[key]
@@ -145,8 +146,8 @@ class MavlinkEndpoint:
     local_port
         UDP port to bind (``0`` for an ephemeral port).
     remote
-        ``(host, port)`` to send to.  ``None`` replies to the last peer heard from (as a
-        ground station listening on 14550 does); nothing is sent before a peer is heard.
+        ``(host, port)`` to send to.  ``None`` replies to the first peer heard from (as a
+        ground station listening on 14550 does); nothing is sent before a peer is known.
     sysid, compid
         Our system and component id, stamped on every frame.
     signing_key
@@ -156,6 +157,10 @@ class MavlinkEndpoint:
     accept_unsigned
         With a key: which message ids are delivered unsigned (or badly signed); ``None``
         delivers every frame, flagged ``signed=False`` when it did not verify.
+    learn_remote
+        With ``remote=None``: take the first sender as the remote.  ``False`` leaves that to
+        the caller (the ground service sets it from the vehicle's heartbeats, so a stray
+        datagram cannot capture the link).
     """
 
     def __init__(
@@ -168,6 +173,7 @@ class MavlinkEndpoint:
         signing_key: bytes | None = None,
         local_host: str = "127.0.0.1",
         accept_unsigned: Callable[[int], bool] | None = None,
+        learn_remote: bool = True,
     ) -> None:
         if not (1 <= sysid <= 255 and 0 <= compid <= 255):
             raise ValueError(f"MAVLink system id must be 1..255 and component id 0..255, got "
@@ -184,6 +190,7 @@ class MavlinkEndpoint:
                           f"{error.strerror}") from error  # fmt: skip
         self._sock.setblocking(False)
         self.remote = remote
+        self.learn_remote = learn_remote
         self._mav = _MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self._mav.robust_parsing = True
         self.signing = signing_key is not None
@@ -260,11 +267,11 @@ class MavlinkEndpoint:
                 return messages
             except OSError:  # ICMP port unreachable from an earlier sendto
                 continue
-            if self.remote is None:
+            if self.remote is None and self.learn_remote:
                 self.remote = peer
-            messages.extend(self.decode(data))
+            messages.extend(self.decode(data, peer))
 
-    def decode(self, data: bytes) -> list[Message]:
+    def decode(self, data: bytes, peer: tuple[str, int] | None = None) -> list[Message]:
         """Parse one datagram; malformed frames are counted and skipped, never raised."""
         self._forget_partial_frame()
         try:
@@ -290,6 +297,7 @@ class MavlinkEndpoint:
                     fields=fields,
                     signed=bool(getattr(raw, "_signed", False)),
                     carried_signature=bool(raw._header.incompat_flags & _SIGNED_FLAG),
+                    peer=peer,
                 )
             )
         self.received += len(out)

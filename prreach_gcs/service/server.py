@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
-from prreach_gcs.link import LinkRouter, MavlinkEndpoint
+from prreach_gcs.link import LinkRouter, MavlinkEndpoint, Message
 from prreach_gcs.link.endpoint import px4_accepts_unsigned
 from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.service.vehicle import ServiceConfig, VehicleSession
@@ -27,6 +27,7 @@ DEFAULT_URL = "udpin:0.0.0.0:14550"
 MAV_TYPE_GCS = 6
 MAV_AUTOPILOT_INVALID = 8
 AUTOPILOT_COMPONENT = 1
+MAX_VEHICLES_PER_LINK = 8  # sessions (threads, memory) per link are bounded by configuration
 # Interpreter thread switch interval for processes running the service (``sys.setswitchinterval``,
 # set by the commands, which own the process).  A solve in a worker thread holds the GIL for
 # the default 5 ms between switches, and a gain upload is ~100 round trips that each wait for
@@ -53,8 +54,10 @@ def open_endpoint(
         "signing_key": signing_key,
         "accept_unsigned": None if signing_key is None else px4_accepts_unsigned,
     }
-    if scheme == "udpin":
-        return MavlinkEndpoint(port, None, sysid=sysid, compid=compid, local_host=host, **signing)
+    if scheme == "udpin":  # the remote is the vehicle's address, set from its heartbeats
+        return MavlinkEndpoint(
+            port, None, sysid=sysid, compid=compid, local_host=host, learn_remote=False, **signing
+        )
     return MavlinkEndpoint(
         0, (host, port), sysid=sysid, compid=compid, local_host="0.0.0.0", **signing
     )
@@ -76,6 +79,17 @@ def _open_all(
     return opened
 
 
+def _follow(endpoint: MavlinkEndpoint, heartbeat: Message) -> None:
+    """Answer the address the vehicle's heartbeats come from; move only on a signed one."""
+    if endpoint.learn_remote or heartbeat.peer is None or heartbeat.peer == endpoint.remote:
+        return
+    if endpoint.remote is None or heartbeat.signed:
+        if endpoint.remote is not None:
+            log.info("system %d moved from %s to %s", heartbeat.sysid, endpoint.remote,
+                     heartbeat.peer)  # fmt: skip
+        endpoint.remote = heartbeat.peer
+
+
 class GroundService:
     """Links, discovery and sessions; :meth:`stop` ends every thread it started."""
 
@@ -90,7 +104,17 @@ class GroundService:
         compid: int = 190,
         workers: int = 2,
         signing_keys: Mapping[str, bytes] | None = None,
+        vehicles: Collection[int] = (),
     ) -> None:
+        self.vehicles = frozenset(vehicles)
+        if len(self.vehicles) > MAX_VEHICLES_PER_LINK or not all(
+            1 <= v <= 255 for v in self.vehicles
+        ):
+            raise ValueError(
+                f"--vehicle: at most {MAX_VEHICLES_PER_LINK} system ids in 1..255, got "
+                f"{sorted(self.vehicles)}"
+            )
+        self._ignored: set[tuple[str, int]] = set()
         self.store, self.map = store, hazard_map
         self.config = config or ServiceConfig()
         self.sysid = sysid
@@ -139,8 +163,25 @@ class GroundService:
                     continue
                 if message["type"] == MAV_TYPE_GCS or message["autopilot"] == MAV_AUTOPILOT_INVALID:
                     continue
-                self._ensure_session(url, router, message.sysid)
+                if self._is_vehicle(url, message.sysid):
+                    _follow(router.endpoint, message)
+                    self._ensure_session(url, router, message.sysid)
         channel.close()
+
+    def _is_vehicle(self, url: str, sysid: int) -> bool:
+        """A link serves the configured system ids, or else the first autopilot it hears;
+        any other system id (a spoofer's, a stray vehicle's) is ignored, and said so once."""
+        with self._lock:
+            on_link = {s.sysid for key, s in self.sessions.items() if key.startswith(f"{url}#")}
+        if sysid in on_link:
+            return True
+        if (sysid in self.vehicles) if self.vehicles else not on_link:
+            return True
+        if (url, sysid) not in self._ignored:
+            self._ignored.add((url, sysid))  # at most 255 per link
+            log.warning("%s: ignoring system %d (this link serves %s)", url, sysid,
+                        sorted(self.vehicles or on_link))  # fmt: skip
+        return False
 
     def _ensure_session(self, url: str, router: LinkRouter, vehicle_sysid: int) -> None:
         key = f"{url}#{vehicle_sysid}"

@@ -176,9 +176,15 @@ class VehicleSession:
     def _run(self) -> None:
         while not self._stop.is_set():
             for message in self._telemetry.poll(0.1):
-                if message.sysid == self.sysid:
+                if message.sysid == self.sysid and self._from_vehicle(message):
                     self._safely(self._handle, message)
             self._safely(self._tick)
+
+    def _from_vehicle(self, message: Message) -> bool:
+        """Only frames from the vehicle's address count: another sender using its system id
+        (a spoofer on the link's port) must never trigger a response."""
+        remote = self.router.endpoint.remote
+        return message.peer is None or remote is None or message.peer == remote
 
     def _safely(self, action: Callable[..., None], *args: Any) -> None:
         # One bad message or store hiccup must not end the vehicle's telemetry thread.
