@@ -10,9 +10,11 @@ item after completion is answered by repeating the ACK.  Downloads are answered 
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import time
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -165,6 +167,15 @@ class MissionServer:
                 return
         self._install(rx.items, rx.send, rx.peer)
 
+    @property
+    def checksum(self) -> int:
+        """CRC32 of the stored items, 0 without any: PX4's ``mission_id`` in MISSION_CURRENT
+        and ``opaque_id`` in MISSION_ACK, which change whenever the mission does."""
+        if not self.items:
+            return 0
+        text = json.dumps([item.to_fields() for item in self.items], sort_keys=True)
+        return zlib.crc32(text.encode()) or 1
+
     def _install(self, items: list[MissionItem], send: Send, peer: tuple[int, int]) -> None:
         self.items = items
         self._last_done = (peer, len(items))
@@ -224,4 +235,5 @@ class MissionServer:
             target_component=peer[1],
             type=int(result),
             mission_type=mission_type,
+            opaque_id=self.checksum if mission_type == MISSION_TYPE_MISSION else 0,
         )

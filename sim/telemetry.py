@@ -186,6 +186,7 @@ def _mission_current(ap: Autopilot) -> dict[str, Any]:
         total=len(mission.items),
         mission_state=int(mission.state),
         mission_mode=1 if ap.in_mission_mode() else 0,
+        mission_id=ap.missions.checksum,
     )
 
 

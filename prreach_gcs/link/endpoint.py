@@ -30,6 +30,8 @@ from typing import Any, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from prreach_gcs.link.extensions import EXTENDED_CLASSES, extension_fields
+
 __all__ = [
     "MAVLINK_EPOCH_UNIX_S",
     "PX4_UNSIGNED_MESSAGES",
@@ -229,6 +231,8 @@ class MavlinkEndpoint:
     def encode(self, name: str, **fields: Any) -> bytes:
         """One packed frame for message ``name`` (e.g. ``"HEARTBEAT"``) with ``fields``."""
         cls = _CLASSES[name]
+        if name in EXTENDED_CLASSES:
+            cls = EXTENDED_CLASSES[name]
         return bytes(cls(**_to_wire(cls, fields)).pack(self._mav))
 
     def send(self, name: str, **fields: Any) -> None:
@@ -288,6 +292,7 @@ class MavlinkEndpoint:
                 continue
             fields = raw.to_dict()
             fields.pop("mavpackettype", None)
+            fields.update(extension_fields(raw))
             out.append(
                 Message(
                     name=raw.get_type(),

@@ -137,7 +137,7 @@ class VehicleSession:
         self.assessing = False
         self.kinematics = _Kinematics()
         self._last_heartbeat_s = -np.inf
-        self._mission_total: int | None = None
+        self._mission_key: tuple[int, int] | None = None
         self._next_poll_s = 0.0
         self._armed = False
         self._stop = threading.Event()
@@ -242,9 +242,11 @@ class VehicleSession:
         )
 
     def _mission_current(self, message: Message, _now_s: float) -> None:
-        total = int(message["total"])
-        if total != self._mission_total:
-            self._mission_total = total
+        # PX4's mission checksum notices a replaced mission of the same length, armed or not;
+        # the item count is all an autopilot without it offers.
+        key = (int(message["total"]), int(message.get("mission_id", 0)))
+        if key != self._mission_key:
+            self._mission_key = key
             self._schedule_sync()
 
     def _command_long(self, message: Message, _now_s: float) -> None:

@@ -53,3 +53,21 @@ def test_several_frames_in_one_datagram_are_all_decoded(pair) -> None:
     sender, receiver = pair
     frame = _param_request(sender)
     assert [m.name for m in receiver.decode(frame * 3)] == ["PARAM_REQUEST_READ"] * 3
+
+
+def test_px4_mission_checksum_extensions_round_trip_and_stay_readable_by_plain_pymavlink():
+    from pymavlink.dialects.v20 import common
+
+    from prreach_gcs.link import MavlinkEndpoint
+
+    with MavlinkEndpoint(0, None, sysid=1, compid=1) as codec:
+        frame = codec.encode("MISSION_CURRENT", seq=1, total=4, mission_state=2,
+                             mission_mode=1, mission_id=0xDEADBEEF)  # fmt: skip
+        (current,) = codec.decode(frame)
+        ack = codec.encode("MISSION_ACK", target_system=9, target_component=1, type=0,
+                           mission_type=0, opaque_id=1234)  # fmt: skip
+        (acked,) = codec.decode(ack)
+    assert current["mission_id"] == 0xDEADBEEF and current["total"] == 4
+    assert acked["opaque_id"] == 1234 and acked["target_system"] == 9
+    (plain,) = common.MAVLink(None, 1, 1).parse_buffer(frame)
+    assert plain.get_type() == "MISSION_CURRENT" and plain.total == 4
