@@ -67,6 +67,7 @@ __all__ = [
     "OfflineGainSet",
     "assess_mission",
     "fit_domain",
+    "with_off_map_density",
 ]
 
 HAZARD_CAUSES = (Cause.ROTOR, Cause.SENSOR, Cause.WIND)
@@ -309,7 +310,7 @@ def assess_mission(
     legs = list(mission_legs(mission, frame))
     if not legs:
         raise ValueError("the mission has no leg to assess (no item moves the vehicle)")
-    maps = {o: OffMapDensity(m) for o, m in maps.items()}
+    maps = with_off_map_density(maps)
     nominal = discrete_model(Cause.NONE)
     K_nom = lqr_gain(nominal)
     cases = {cause: CauseCase(cause, legs, config) for cause in config.causes}
@@ -343,6 +344,11 @@ def assess_mission(
         reason=OFF_MAP_REASON if off_map else None,
         off_map_density={o: m.outside_value for o, m in maps.items()},
     )
+
+
+def with_off_map_density(maps: Mapping[str, HazardMap]) -> dict[str, OffMapDensity]:
+    """Each map with the area beyond its data scored at its largest density (not zero)."""
+    return {o: m if isinstance(m, OffMapDensity) else OffMapDensity(m) for o, m in maps.items()}
 
 
 class CauseCase:

@@ -30,7 +30,13 @@ from prreach_gcs.engine.surrogate import fit_surrogate
 from prreach_gcs.engine.zonotope import Zonotope
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.mission import Mission, mission_legs
-from prreach_gcs.service.assessment import FIT_MARGIN, AssessmentConfig, CauseCase, fit_domain
+from prreach_gcs.service.assessment import (
+    FIT_MARGIN,
+    AssessmentConfig,
+    CauseCase,
+    fit_domain,
+    with_off_map_density,
+)
 
 __all__ = ["ONLINE_FIT_RESOLUTION", "OnlinePlanner", "OnlineSolution"]
 
@@ -68,7 +74,7 @@ class OnlinePlanner:
         offline_sets: Mapping[Cause, np.ndarray] | None = None,
     ) -> None:
         self.config = config or AssessmentConfig()
-        self.maps = maps
+        self.maps = with_off_map_density(maps)  # scored as the assessment scores them
         self.legs = mission_legs(mission, frame)
         if not self.legs:
             raise ValueError("the mission has no leg to fly")
