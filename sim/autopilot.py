@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -25,6 +25,7 @@ from prreach_gcs.link import (
     decode_param_value,
     encode_param_value,
     gain_param_name,
+    px4_accepts_unsigned,
 )
 from sim.arm_auth import ArmAuthorizer, AuthDecision
 from sim.constants import (
@@ -67,7 +68,6 @@ _MODE_BITS = {
     FlightMode.LAND: AutoMode.LAND,
 }
 _SUB_TO_MODE = {sub: mode for mode, sub in _MODE_BITS.items()}
-_GATED = ("COMMAND_LONG", "COMMAND_INT", "SET_MODE")  # refused unsigned on a signed link
 _RELATIVE_FRAMES = {
     Frame.GLOBAL_RELATIVE_ALT,
     Frame.GLOBAL_RELATIVE_ALT_INT,
@@ -85,6 +85,7 @@ class Port:
     streams: Streams
     require_signed: bool = False
     rejected_unsigned: int = 0
+    refused_names: set[str] = field(default_factory=set)
 
     def send(self, name: str, **fields: Any) -> None:
         self.endpoint.send(name, **fields)
@@ -243,15 +244,15 @@ class Autopilot:
         return target is None or target in (0, self.sysid)
 
     def _refused_unsigned(self, port: Port, message: Message) -> bool:
-        if not port.require_signed or message.signed:
+        # As PX4 with signing required: only RADIO_STATUS, ADSB_VEHICLE and COLLISION pass
+        # unsigned; parameter writes, missions and commands all need a valid signature.
+        if not port.require_signed or message.signed or px4_accepts_unsigned(message.msg_id):
             return False
-        gated = message.name in _GATED or (
-            message.name == "PARAM_SET" and str(message.get("param_id", "")).startswith("PRR_")
-        )
-        if gated:
-            port.rejected_unsigned += 1
+        port.rejected_unsigned += 1
+        if message.name not in port.refused_names:  # once per name: a flood stays one line
+            port.refused_names.add(message.name)
             log.warning("rejected unsigned %s on signed %s link", message.name, port.name)
-        return gated
+        return True
 
     # -- parameters ----------------------------------------------------------------------
     def _param_value(self, port: Port, name: str) -> None:

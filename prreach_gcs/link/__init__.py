@@ -5,7 +5,14 @@ side of the mission, parameter and gain-set protocols.
 """
 
 from prreach_gcs.link.commands import CommandAck, CommandClient, wait_for
-from prreach_gcs.link.endpoint import MavlinkEndpoint, Message, Transport, message_id
+from prreach_gcs.link.endpoint import (
+    PX4_UNSIGNED_MESSAGES,
+    MavlinkEndpoint,
+    Message,
+    Transport,
+    message_id,
+    px4_accepts_unsigned,
+)
 from prreach_gcs.link.errors import LinkError, LinkTimeoutError, ProtocolError
 from prreach_gcs.link.gains import (
     GAIN_ID_PARAM,
@@ -30,6 +37,7 @@ from prreach_gcs.link.signing import SigningKeyError, load_signing_key
 __all__ = [
     "GAIN_ID_PARAM",
     "GAIN_SHAPE",
+    "PX4_UNSIGNED_MESSAGES",
     "Channel",
     "CommandAck",
     "CommandClient",
@@ -55,6 +63,7 @@ __all__ = [
     "gain_param_name",
     "load_signing_key",
     "message_id",
+    "px4_accepts_unsigned",
     "upload_gain_set",
     "wait_for",
 ]

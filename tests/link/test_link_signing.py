@@ -12,6 +12,7 @@ from prreach_gcs.link import (
     GainStatus,
     LinkTimeoutError,
     MavlinkEndpoint,
+    MissionClient,
     ParamClient,
     upload_gain_set,
     wait_for,
@@ -53,17 +54,23 @@ def test_signed_client_commits_gains_and_commands(signed_sim) -> None:
 
 
 def test_unsigned_gain_writes_and_commands_are_dropped(signed_sim) -> None:
-    sim, _ = signed_sim
+    sim, key = signed_sim
     with _gcs(sim, None) as link:
         params = ParamClient(link, 1 + sim.instance, timeout_s=0.2, retries=2)
-        assert params.set("MPC_XY_CRUISE", 6.0, 9).value == pytest.approx(6.0)  # not gated
+        for name, value, kind in (("MPC_XY_CRUISE", 6.0, 9), ("COM_ARM_AUTH_REQ", 0, 6),
+                                  ("SIH_WIND_E", 20.0, 9)):  # fmt: skip
+            with pytest.raises(LinkTimeoutError):  # as PX4: no unsigned write of any parameter
+                params.set(name, value, kind)
+        with pytest.raises(LinkTimeoutError):
+            MissionClient(link, 1 + sim.instance, timeout_s=0.2, retries=1).clear()
         with pytest.raises(LinkTimeoutError):
             params.set("PRR_K0_0", 1.0, 9)
         with pytest.raises(LinkTimeoutError):
             params.set("PRR_GAIN_ID", 4, 6)
         with pytest.raises(LinkTimeoutError):
             CommandClient(link, 1 + sim.instance, timeout_s=0.2, retries=1).long(ARM, 1.0)
-        assert params.get("PRR_GAIN_ID").value == 0
+    with _gcs(sim, key) as signed:  # reads need a signature too
+        assert ParamClient(signed, 1 + sim.instance).get("PRR_GAIN_ID").value == 0
     api = MavlinkEndpoint(
         sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]), sysid=254, compid=190
     )
