@@ -141,6 +141,9 @@ class VehicleSession:
         self._next_poll_s = 0.0
         self._armed = False
         self._stop = threading.Event()
+        self._pending: dict[Cause, HazardChange] = {}  # detected before a responder existed
+        self._pending_lock = threading.Lock()
+        self._mission_synced = False  # a mission download has completed (empty or not)
         self._sync = ThreadPoolExecutor(1, thread_name_prefix=f"sync-{sysid}")
         self._respond = ThreadPoolExecutor(1, thread_name_prefix=f"respond-{sysid}")
         self._report = ThreadPoolExecutor(1, thread_name_prefix=f"report-{sysid}")
@@ -306,6 +309,25 @@ class VehicleSession:
             self._sync.submit(self._safely, self._sync_mission)
 
     def _sync_mission(self) -> None:
+        try:
+            self._download_and_assess()
+        finally:
+            self._answer_pending()
+
+    def _answer_pending(self) -> None:
+        """Hazards detected while the mission was unknown or being assessed, answered now."""
+        with self._pending_lock:
+            if self.assessing or not self._mission_synced:
+                return
+            pending, self._pending = list(self._pending.values()), {}
+        for change in pending:
+            self._on_hazard(change)
+
+    def _synced(self, *, assessing: bool = False) -> None:
+        with self._pending_lock:  # one step, so a hazard is never between queue and answer
+            self._mission_synced, self.assessing = True, assessing
+
+    def _download_and_assess(self) -> None:
         if self.home is None:
             return
         try:
@@ -316,11 +338,19 @@ class VehicleSession:
             return
         if not items:
             self.mission, self.assessment, self.responder = None, None, None
+            self._synced()
             return
-        mission = mission_from_link_items(items, self.home, cruise_speed_m_s=speed)
+        try:
+            mission = mission_from_link_items(items, self.home, cruise_speed_m_s=speed)
+        except MissionError as error:  # e.g. beyond the mission limits: the vehicle's data
+            self._event(EventKind.FAILED, stage="mission", error=str(error))
+            self._synced()
+            return
         if self.mission is not None and mission.digest() == self.mission.digest():
+            self._synced()
             return
-        self.mission, self.assessing = mission, True
+        self.mission = mission
+        self._synced(assessing=True)
         try:
             self._assess(mission)
         finally:
@@ -394,9 +424,19 @@ class VehicleSession:
     def _on_hazard(self, change: HazardChange) -> None:
         if not change.detected:
             log.info("vehicle %d: %s cleared (%s)", self.sysid, change.cause, change.signal)
+            with self._pending_lock:
+                self._pending.pop(change.cause, None)
             return
         responder, planner = self.responder, self.planner
         if responder is None or planner is None:
+            with self._pending_lock:
+                waiting = self.assessing or not self._mission_synced
+                if waiting:  # answered as soon as the mission is assessed (_answer_pending)
+                    self._pending[change.cause] = change
+            if waiting:
+                log.info("vehicle %d: %s queued until its mission is assessed", self.sysid,
+                         change.cause.value)  # fmt: skip
+                return
             self._event(EventKind.HAZARD_DETECTED, cause=change.cause.value, signal=change.signal)
             self._event(EventKind.FAILED, stage="response", error="no assessed mission")
             return
