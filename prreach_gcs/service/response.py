@@ -15,6 +15,7 @@ module needs no MAVLink.
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections.abc import Callable, Iterator, Mapping
@@ -34,6 +35,8 @@ from prreach_gcs.store import EventKind, GainOrigin, GainStatus, Store
 from prreach_gcs.store.models import utc_now
 
 __all__ = ["HazardResponder", "ResponseOutcome", "UploadResult", "VehicleState"]
+
+log = logging.getLogger(__name__)
 
 
 class UploadResult(Protocol):
@@ -178,6 +181,9 @@ class HazardResponder:
         outcome: ResponseOutcome,
         generation: int | None = None,
     ) -> ResponseOutcome:
+        if np.array_equal(solved.K, self.active_K):  # e.g. the online set is the fallback
+            log.info("online %s set equals the one flown: not uploaded again", solved.cause.value)
+            return outcome
         return self._upload(
             solved.K, GainOrigin.ONLINE, solved.cause, detected_s, outcome, EventKind.UPLOADED,
             details={"solve_time_s": solved.solution.solve_time_s}, generation=generation,

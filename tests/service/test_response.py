@@ -269,3 +269,20 @@ def test_the_rest_of_flight_report_never_holds_up_the_response(store):
     assert took_s < 0.3, f"respond() waited for the report ({took_s:.2f} s)"
     (report,) = store.events(kinds=[EventKind.RISK_TO_GO])
     assert (report.details["before"], report.details["after"]) == pytest.approx((3e-4, 1e-4))
+
+
+@dataclass
+class FallbackAgainPlanner(FakePlanner):
+    """An online solve that ends where the offline set already is."""
+
+    def solve(self, cause, **kwargs):
+        super().solve(cause, **kwargs)
+        return FakeSolved(cause, True, OFFLINE_K)
+
+
+def test_a_late_online_set_identical_to_the_fallback_is_not_uploaded_again(store):
+    vehicle = FakeVehicle()
+    outcome = respond(store, FallbackAgainPlanner(delay_s=0.3), vehicle, deadline_s=0.05)
+    assert [K.tolist() for K, _ in vehicle.uploads] == [OFFLINE_K.tolist()], "uploaded once"
+    assert outcome.active_origin is GainOrigin.OFFLINE
+    assert len(store.gain_sets()) == 1
