@@ -4,10 +4,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from prreach_gcs.service.assessment import MissionAssessment
+import numpy as np
+
+from prreach_gcs import __version__
+from prreach_gcs.engine.dynamics import Cause
+from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment
 from prreach_gcs.store import Assessment, GainOrigin, GainSet, MissionRecord, Store
 
-__all__ = ["StoredAssessment", "save_assessment"]
+__all__ = ["StoredAssessment", "save_assessment", "stored_offline_sets"]
 
 
 @dataclass(frozen=True)
@@ -59,3 +63,35 @@ def save_assessment(
         for gain_set in assessment.gain_sets
     ]
     return StoredAssessment(mission, record, gain_sets)
+
+
+def stored_offline_sets(
+    store: Store, mission_id: int, config: AssessmentConfig, map_name: str
+) -> dict[Cause, np.ndarray]:
+    """The verified PRR-offline sets of the latest stored assessment of the mission, if it
+    was made by this engine version on this map with the same assumptions; else none.
+
+    What a restarted service flies for a hazard while it assesses the mission again.
+    """
+    record = store.latest_assessment(mission_id)
+    if record is None:
+        return {}
+    result = record.result
+    assumptions = result.get("assumptions", {})
+    wanted = {
+        "risk_period_steps_N": config.period_steps,
+        "window_horizon_T": config.horizon,
+        "position_uncertainty_m": config.position_uncertainty_m,
+        "loss_of_control_per_h": config.loss_of_control_per_h,
+        "wind_m_s": list(config.wind_m_s),
+        "primary_outcome": config.primary_outcome,
+    }
+    if (result.get("map"), result.get("engine_version")) != (map_name, __version__) or any(
+        assumptions.get(key) != value for key, value in wanted.items()
+    ):
+        return {}
+    return {
+        Cause(g.cause): np.array(g.matrix, dtype=float)
+        for g in store.gain_sets(assessment_id=record.id)
+        if g.outcome == config.primary_outcome and g.details.get("verified")
+    }

@@ -43,7 +43,7 @@ from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, 
 from prreach_gcs.service.convert import mission_from_link_items
 from prreach_gcs.service.hazards import HazardChange, HazardConfig, HazardDetector
 from prreach_gcs.service.online import OnlinePlanner
-from prreach_gcs.service.records import save_assessment
+from prreach_gcs.service.records import save_assessment, stored_offline_sets
 from prreach_gcs.service.response import HazardResponder, VehicleState
 from prreach_gcs.service.telemetry import sample_from_message
 from prreach_gcs.store import EventKind, Store
@@ -315,9 +315,10 @@ class VehicleSession:
             self._answer_pending()
 
     def _answer_pending(self) -> None:
-        """Hazards detected while the mission was unknown or being assessed, answered now."""
+        """Hazards detected while no responder existed, answered once one does (or once the
+        mission is known to have none)."""
         with self._pending_lock:
-            if self.assessing or not self._mission_synced:
+            if self.responder is None and (self.assessing or not self._mission_synced):
                 return
             pending, self._pending = list(self._pending.values()), {}
         for change in pending:
@@ -363,6 +364,12 @@ class VehicleSession:
         if self.flight_id is not None:  # armed before the mission was known (a restart)
             self.store.set_flight_mission(self.flight_id, record.id)
         self._event(EventKind.MISSION_CHANGED, mission_id=record.id, sha256=mission.digest())
+        stored = stored_offline_sets(self.store, record.id, self.config.assessment, self.map.name)
+        if stored:  # assessed before (a restart): answer with those sets while assessing again
+            log.info("vehicle %d: stored %s sets fly until the assessment ends", self.sysid,
+                     ", ".join(c.value for c in stored))  # fmt: skip
+            self._respond_with(mission, stored)
+            self._answer_pending()
         config = self.config.assessment
         try:
             assessment = assess_mission(
@@ -384,14 +391,7 @@ class VehicleSession:
             for g in assessment.gain_sets
             if g.outcome == config.primary_outcome and g.verified
         }
-        self.planner = OnlinePlanner(
-            mission, self.map.maps, self.frame, config=config, offline_sets=verified
-        )
-        # Without a verified offline set the cause's own LQR is the fallback: stable under the
-        # cause's dynamics, though not risk-bounded; the stored assessment says which cause
-        # has a verified set.
-        fallback = {cause: verified.get(cause, K) for cause, K in self.planner.K_lqr.items()}
-        self.responder = self._responder(self.planner, fallback)
+        self._respond_with(mission, verified)
         self.assessment = assessment
         self._event(
             EventKind.ASSESSED,
@@ -401,6 +401,18 @@ class VehicleSession:
             threshold=config.threshold,
         )
         self.assessed.set()
+
+    def _respond_with(self, mission: Mission, verified: dict[Cause, np.ndarray]) -> None:
+        """Answer hazards on ``mission`` with these verified offline sets from now on."""
+        config = self.config.assessment
+        self.planner = OnlinePlanner(
+            mission, self.map.maps, self.frame, config=config, offline_sets=verified
+        )
+        # Without a verified offline set the cause's own LQR is the fallback: stable under the
+        # cause's dynamics, though not risk-bounded; the stored assessment says which cause
+        # has a verified set.
+        fallback = {cause: verified.get(cause, K) for cause, K in self.planner.K_lqr.items()}
+        self.responder = self._responder(self.planner, fallback)
 
     def _responder(
         self, planner: OnlinePlanner, offline: dict[Cause, np.ndarray]

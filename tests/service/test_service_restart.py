@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import logging
 
-from prreach_gcs.link import CommandClient, MavlinkEndpoint, MissionClient, wait_for
+from prreach_gcs.link import CommandClient, MavlinkEndpoint, MissionClient, ParamClient, wait_for
 from prreach_gcs.maps import load_map
 from prreach_gcs.mission import load_mission
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.convert import link_items_from_mission
+from prreach_gcs.service.hazards import HazardConfig
 from prreach_gcs.service.server import GroundService
 from prreach_gcs.service.vehicle import ServiceConfig
-from prreach_gcs.store import create_store
+from prreach_gcs.store import EventKind, create_store
 from tests.service.test_service_sim import ARM, MALL, MALL_HOME, SERVICE_SYSID, wait_until
 
 FAST = ServiceConfig(
@@ -74,4 +75,40 @@ def test_a_bad_home_position_is_one_log_line(sims, tmp_path, caplog):
         assert not [r for r in caplog.records if r.exc_info], "no traceback"
     finally:
         service.stop()
+        store.dispose()
+
+
+def test_a_restarted_service_answers_a_hazard_at_once_with_the_stored_sets(sims, tmp_path):
+    config = ServiceConfig(  # with gain solves: the re-assessment takes seconds
+        assessment=AssessmentConfig(period_steps=20, horizon=10, solve_gains=True),
+        hazards=HazardConfig(wind_threshold_m_s=6.0),
+    )
+    sim = sims.start(speed=1.0, extra_args=("--home", MALL_HOME))
+    vehicle, url = 1 + sim.instance, f"udpin:127.0.0.1:{sim.ports['gcs_client']}"
+    store = create_store(f"sqlite:///{tmp_path / 'service.db'}")
+    operator = MavlinkEndpoint(
+        sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]), sysid=250, compid=190
+    )
+    first = GroundService([url], store=store, hazard_map=load_map("default"), config=config,
+                          sysid=SERVICE_SYSID).start()  # fmt: skip
+    try:
+        assert wait_for(operator, lambda m: m.name == "HEARTBEAT", 30.0), sim.log_text()
+        MissionClient(operator, vehicle).upload(link_items_from_mission(load_mission(MALL)))
+        wait_until(lambda: store.events(kinds=[EventKind.ASSESSED]), 120.0, "assessed", store)
+        assert [g for g in store.gain_sets() if g.cause == "wind" and g.details.get("verified")]
+    finally:
+        first.stop()
+    second = GroundService([url], store=store, hazard_map=load_map("default"), config=config,
+                           sysid=SERVICE_SYSID).start()  # fmt: skip
+    try:
+        wait_until(lambda: len(store.events(kinds=[EventKind.MISSION_CHANGED])) == 2, 30.0,
+                   "the restarted service re-assessing", store, sim)  # fmt: skip
+        ParamClient(operator, vehicle).set("SIH_WIND_E", 9.0, 9)
+        verified = wait_until(lambda: store.events(kinds=[EventKind.VERIFIED]), 30.0,
+                              "the hazard answered", store, sim)  # fmt: skip
+        assert len(store.events(kinds=[EventKind.ASSESSED])) == 1, "answered before re-assessed"
+        assert verified[0].details["origin"] == "offline"
+    finally:
+        operator.close()
+        second.stop()
         store.dispose()

@@ -1,0 +1,140 @@
+"""Fleet hazard response: 3 vehicles, hazards at once, onset to a verified set on each vehicle.
+
+Runs three simulators (free SITL instances) and one ground service in this process over
+loopback MAVLink, assesses the Independence Mall hop on each, then per round injects wind
+(``SIH_WIND_E``) on one vehicle alone (the baseline) or on all three within a millisecond,
+and times onset -> the vehicle's first ``verified`` event; the hazards are cleared before the
+next round.  Prints a table and writes ``bench/results/fleet_response.json``.  Run from the
+project root (target: p95 <= 500 ms with three at once, issue 12):
+
+    python bench/bench_fleet_response.py [--rounds 15]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import platform
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+from bench_response import HOME, MISSION, SERVICE_SYSID, _wait_cleared
+from timing import stats  # bench/timing.py: scripts run from bench/ on sys.path
+
+from prreach_gcs.engine.dynamics import Cause
+from prreach_gcs.link import MavlinkEndpoint, MissionClient, ParamClient, wait_for
+from prreach_gcs.maps.registry import load_map
+from prreach_gcs.mission import load_mission
+from prreach_gcs.service.assessment import AssessmentConfig
+from prreach_gcs.service.convert import link_items_from_mission
+from prreach_gcs.service.server import SWITCH_INTERVAL_S, GroundService
+from prreach_gcs.service.vehicle import ServiceConfig, VehicleSession
+from prreach_gcs.store import EventKind, create_store
+from sim.harness import running_sim
+
+ROOT = Path(__file__).resolve().parents[1]
+VEHICLES = 3
+
+
+def round_latencies(sessions: list[VehicleSession], params: list[ParamClient]) -> list[float]:
+    """Wind on every given vehicle at once; onset -> first verified set on each (s)."""
+    last = max((e.id for e in sessions[0].store.events()), default=0)
+    start = threading.Barrier(len(params))
+    onsets = [0.0] * len(params)
+
+    def inject(index: int) -> None:
+        start.wait()
+        onsets[index] = time.monotonic()
+        params[index].set("SIH_WIND_E", 10.0, 9)
+
+    threads = [threading.Thread(target=inject, args=(i,)) for i in range(len(params))]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    latencies: list[float | None] = [None] * len(params)
+    deadline = time.monotonic() + 20.0
+    while None in latencies and time.monotonic() < deadline:
+        for i, session in enumerate(sessions[: len(params)]):
+            if latencies[i] is None:
+                verified = session.store.events(
+                    after_id=last, vehicle_id=session.vehicle_id, kinds=[EventKind.VERIFIED]
+                )
+                if verified:
+                    latencies[i] = verified[0].monotonic_s - onsets[i]
+        time.sleep(0.005)
+    for i, session in enumerate(sessions[: len(params)]):
+        params[i].set("SIH_WIND_E", 0.0, 9)
+        _wait_cleared(session, Cause.WIND)
+    if None in latencies:
+        raise TimeoutError(f"no verified set 20 s after onset on vehicles {latencies}")
+    return [x for x in latencies if x is not None]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=15)
+    args = parser.parse_args()
+    sys.setswitchinterval(SWITCH_INTERVAL_S)  # as ``prreach-gcs serve`` does
+    config = ServiceConfig(assessment=AssessmentConfig(period_steps=20, horizon=10))
+    with tempfile.TemporaryDirectory() as logs, contextlib.ExitStack() as stack:
+        sims = [stack.enter_context(running_sim(Path(logs), extra_args=("--home", HOME)))
+                for _ in range(VEHICLES)]  # fmt: skip
+        store = create_store(f"sqlite:///{logs}/bench.db")
+        service = GroundService(
+            [f"udpin:127.0.0.1:{s.ports['gcs_client']}" for s in sims],
+            store=store, hazard_map=load_map("default"), config=config, sysid=SERVICE_SYSID,
+        ).start()  # fmt: skip
+        stack.callback(store.dispose)
+        stack.callback(service.stop)
+        operators = [
+            stack.enter_context(
+                MavlinkEndpoint(
+                    s.ports["api_client"],
+                    ("127.0.0.1", s.ports["api_vehicle"]),
+                    sysid=250,
+                    compid=190,
+                )
+            )
+            for s in sims
+        ]
+        sessions = []
+        for sim, operator in zip(sims, operators, strict=True):
+            assert wait_for(operator, lambda m: m.name == "HEARTBEAT", 30.0)
+            vehicle = 1 + sim.instance
+            MissionClient(operator, vehicle).upload(link_items_from_mission(load_mission(MISSION)))
+            while (session := service.session(vehicle)) is None:
+                time.sleep(0.1)
+            sessions.append(session)
+        for session in sessions:
+            assert session.assessed.wait(300.0), "no assessment"
+        params = [ParamClient(o, 1 + s.instance) for s, o in zip(sims, operators, strict=True)]
+        alone = [x for _ in range(args.rounds) for x in round_latencies(sessions, params[:1])]
+        together = [x for _ in range(args.rounds) for x in round_latencies(sessions, params)]
+    results = {"one vehicle": stats(alone), f"{VEHICLES} at once": stats(together)}
+    ratio = results[f"{VEHICLES} at once"]["median_ms"] / results["one vehicle"]["median_ms"]
+    report = {
+        "benchmark": "wind onset on 1 or 3 vehicles at once -> first verified set on each",
+        "transport": "loopback UDP MAVLink, simulator speed 1, one service process",
+        "targets_ms": {"p95_three_at_once": 500},
+        "machine": platform.platform(),
+        "results": results,
+        "median_ratio_three_vs_one": ratio,
+    }
+    print(f"{'hazards':>12} {'n':>4} {'median ms':>10} {'p95 ms':>8} {'max ms':>8}")
+    for name, row in results.items():
+        print(f"{name:>12} {row['n']:>4} {row['median_ms']:10.0f} {row['p95_ms']:8.0f} "
+              f"{row['max_ms']:8.0f}")  # fmt: skip
+    print(f"median ratio, {VEHICLES} at once vs one: {ratio:.2f}")
+    out = ROOT / "bench" / "results" / "fleet_response.json"
+    out.parent.mkdir(exist_ok=True)
+    out.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
