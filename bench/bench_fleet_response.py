@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import platform
 import sys
 import tempfile
@@ -23,7 +22,7 @@ import time
 from pathlib import Path
 
 from bench_response import HOME, MISSION, SERVICE_SYSID, _wait_cleared
-from timing import stats  # bench/timing.py: scripts run from bench/ on sys.path
+from timing import save_report, stats  # bench/timing.py: scripts run from bench/ on sys.path
 
 from prreach_gcs.engine.dynamics import Cause
 from prreach_gcs.link import MavlinkEndpoint, MissionClient, ParamClient, wait_for
@@ -130,9 +129,7 @@ def main() -> int:
         print(f"{name:>12} {row['n']:>4} {row['median_ms']:10.0f} {row['p95_ms']:8.0f} "
               f"{row['max_ms']:8.0f}")  # fmt: skip
     print(f"median ratio, {VEHICLES} at once vs one: {ratio:.2f}")
-    out = ROOT / "bench" / "results" / "fleet_response.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+    save_report("fleet_response", report)
     return 0
 
 

@@ -13,14 +13,13 @@ table and writes ``bench/results/response.json``.  Run from the project root:
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from timing import stats  # bench/timing.py: scripts run from bench/ on sys.path
+from timing import save_report, stats  # bench/timing.py: scripts run from bench/ on sys.path
 
 from prreach_gcs.engine.dynamics import Cause
 from prreach_gcs.link import CommandClient, MavlinkEndpoint, MissionClient, ParamClient, wait_for
@@ -125,9 +124,7 @@ def main() -> int:
     for cause, row in results.items():
         print(f"{cause:>8} {row['n']:>4} {row['median_ms']:10.0f} {row['p95_ms']:8.0f} "
               f"{row['max_ms']:8.0f} {row['online_share']:7.0%}")  # fmt: skip
-    out = ROOT / "bench" / "results" / "response.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+    save_report("response", report)
     return 0
 
 

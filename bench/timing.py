@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
+
+RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def stats(samples_s: list[float]) -> dict:
@@ -15,3 +20,11 @@ def stats(samples_s: list[float]) -> dict:
         "max_ms": float(a.max()),
         "mean_ms": float(a.mean()),
     }
+
+
+def save_report(name: str, report: dict) -> Path:
+    """Write ``report`` as ``bench/results/<name>.json``; returns the path."""
+    RESULTS.mkdir(exist_ok=True)
+    out = RESULTS / f"{name}.json"
+    out.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+    return out
