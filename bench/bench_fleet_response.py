@@ -70,7 +70,10 @@ def round_latencies(sessions: list[VehicleSession], params: list[ParamClient]) -
         params[i].set("SIH_WIND_E", 0.0, 9)
         _wait_cleared(session, Cause.WIND)
     if None in latencies:
-        raise TimeoutError(f"no verified set 20 s after onset on vehicles {latencies}")
+        missing = sessions[latencies.index(None)]
+        trail = [(e.kind.value, e.details) for e in missing.store.events(
+            after_id=last, vehicle_id=missing.vehicle_id)]  # fmt: skip
+        raise TimeoutError(f"no verified set 20 s after onset on vehicles {latencies}: {trail}")
     return [x for x in latencies if x is not None]
 
 
