@@ -4,13 +4,14 @@ A UDP endpoint with plain-data messages, a router for concurrent consumers, and 
 side of the mission, parameter and gain-set protocols.
 """
 
-from prreach_gcs.link.commands import CommandAck, CommandClient, wait_for
+from prreach_gcs.link.commands import CommandAck, CommandClient, send_command_ack, wait_for
 from prreach_gcs.link.endpoint import (
     PX4_UNSIGNED_MESSAGES,
     MavlinkEndpoint,
     Message,
     Transport,
     message_id,
+    open_endpoint,
     px4_accepts_unsigned,
 )
 from prreach_gcs.link.errors import LinkError, LinkTimeoutError, ProtocolError
@@ -63,7 +64,9 @@ __all__ = [
     "gain_param_name",
     "load_signing_key",
     "message_id",
+    "open_endpoint",
     "px4_accepts_unsigned",
+    "send_command_ack",
     "upload_gain_set",
     "wait_for",
 ]

@@ -38,6 +38,7 @@ __all__ = [
     "MavlinkEndpoint",
     "Message",
     "Transport",
+    "open_endpoint",
     "px4_accepts_unsigned",
 ]
 
@@ -349,3 +350,32 @@ class MavlinkEndpoint:
 
     def __exit__(self, *_exc: object) -> None:
         self.close()
+
+
+def open_endpoint(
+    url: str, *, sysid: int, compid: int, signing_key: bytes | None = None
+) -> MavlinkEndpoint:
+    """An endpoint for ``udpin:HOST:PORT`` or ``udpout:HOST:PORT``.
+
+    A ``udpin`` endpoint learns no remote by itself: the ground service sets it from the
+    vehicle's heartbeats.  With ``signing_key`` it signs everything it sends and delivers only
+    frames whose signature verifies, and what PX4 itself accepts unsigned.
+    """
+    scheme, _, address = url.partition(":")
+    host, _, port_text = address.rpartition(":")
+    if scheme not in ("udpin", "udpout") or not host or not port_text.isdigit():
+        raise ValueError(f"MAVLink URL {url!r}: expected udpin:HOST:PORT or udpout:HOST:PORT")
+    port = int(port_text)
+    if not 1 <= port <= 65535:
+        raise ValueError(f"MAVLink URL {url!r}: port {port} is outside 1..65535")
+    signing: dict[str, Any] = {
+        "signing_key": signing_key,
+        "accept_unsigned": None if signing_key is None else px4_accepts_unsigned,
+    }
+    if scheme == "udpin":
+        return MavlinkEndpoint(
+            port, None, sysid=sysid, compid=compid, local_host=host, learn_remote=False, **signing
+        )
+    return MavlinkEndpoint(
+        0, (host, port), sysid=sysid, compid=compid, local_host="0.0.0.0", **signing
+    )

@@ -9,7 +9,7 @@ import numpy as np
 from prreach_gcs import __version__
 from prreach_gcs.engine.dynamics import Cause
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment
-from prreach_gcs.store import Assessment, GainOrigin, GainSet, MissionRecord, Store
+from prreach_gcs.store import Assessment, GainOrigin, GainSet, MissionRecord, RiskRow, Store
 
 __all__ = ["StoredAssessment", "save_assessment", "stored_offline_sets"]
 
@@ -42,7 +42,7 @@ def save_assessment(
         verdict=assessment.verdict,
         engine_version=document["engine_version"],
         result=document,
-        risks=assessment.risk_rows(),
+        risks=[RiskRow(r.cause, r.outcome, r.risk, r.leg) for r in assessment.risk_rows()],
     )
     gain_sets = [
         store.add_gain_set(

@@ -13,19 +13,17 @@ import threading
 from collections.abc import Collection, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
-from prreach_gcs.link import LinkRouter, MavlinkEndpoint, Message
-from prreach_gcs.link.endpoint import px4_accepts_unsigned
+from prreach_gcs.link import LinkRouter, MavlinkEndpoint, Message, open_endpoint
+from prreach_gcs.link.ids import MavAutopilot, MavType
 from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.service.vehicle import ServiceConfig, VehicleSession
 from prreach_gcs.store import Store
 
-__all__ = ["DEFAULT_URL", "SWITCH_INTERVAL_S", "GroundService", "open_endpoint"]
+__all__ = ["DEFAULT_URL", "SWITCH_INTERVAL_S", "GroundService"]
 
 log = logging.getLogger(__name__)
 
 DEFAULT_URL = "udpin:0.0.0.0:14550"
-MAV_TYPE_GCS = 6
-MAV_AUTOPILOT_INVALID = 8
 AUTOPILOT_COMPONENT = 1
 MAX_VEHICLES_PER_LINK = 8  # sessions (threads, memory) per link are bounded by configuration
 # Interpreter thread switch interval for processes running the service (``sys.setswitchinterval``,
@@ -33,34 +31,6 @@ MAX_VEHICLES_PER_LINK = 8  # sessions (threads, memory) per link are bounded by 
 # the default 5 ms between switches, and a gain upload is ~100 round trips that each wait for
 # a switch: 0.5 ms keeps the upload's tail short while solves run.
 SWITCH_INTERVAL_S = 0.0005
-
-
-def open_endpoint(
-    url: str, *, sysid: int, compid: int, signing_key: bytes | None = None
-) -> MavlinkEndpoint:
-    """An endpoint for ``udpin:HOST:PORT`` or ``udpout:HOST:PORT``.
-
-    With ``signing_key`` it signs everything it sends and delivers only frames whose
-    signature verifies, and what PX4 itself accepts unsigned (RADIO_STATUS and the like).
-    """
-    scheme, _, address = url.partition(":")
-    host, _, port_text = address.rpartition(":")
-    if scheme not in ("udpin", "udpout") or not host or not port_text.isdigit():
-        raise ValueError(f"MAVLink URL {url!r}: expected udpin:HOST:PORT or udpout:HOST:PORT")
-    port = int(port_text)
-    if not 1 <= port <= 65535:
-        raise ValueError(f"MAVLink URL {url!r}: port {port} is outside 1..65535")
-    signing = {
-        "signing_key": signing_key,
-        "accept_unsigned": None if signing_key is None else px4_accepts_unsigned,
-    }
-    if scheme == "udpin":  # the remote is the vehicle's address, set from its heartbeats
-        return MavlinkEndpoint(
-            port, None, sysid=sysid, compid=compid, local_host=host, learn_remote=False, **signing
-        )
-    return MavlinkEndpoint(
-        0, (host, port), sysid=sysid, compid=compid, local_host="0.0.0.0", **signing
-    )
 
 
 def _open_all(
@@ -161,7 +131,7 @@ class GroundService:
             for message in channel.poll(0.2):
                 if message.name != "HEARTBEAT" or message.compid != AUTOPILOT_COMPONENT:
                     continue
-                if message["type"] == MAV_TYPE_GCS or message["autopilot"] == MAV_AUTOPILOT_INVALID:
+                if message["type"] == MavType.GCS or message["autopilot"] == MavAutopilot.INVALID:
                     continue
                 if self._is_vehicle(url, message.sysid):
                     _follow(router.endpoint, message)

@@ -21,7 +21,7 @@ from sqlalchemy.engine import make_url
 from sqlalchemy.exc import ArgumentError, InterfaceError, NoSuchModuleError, OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
-from prreach_gcs.store.engine import DEFAULT_URL, database_url, make_engine
+from prreach_gcs.store.database import DEFAULT_URL, database_url, make_engine
 from prreach_gcs.store.models import (
     Assessment,
     AssessmentRisk,
@@ -418,6 +418,6 @@ class Store:
             raise NotFoundError(f"no {model.__tablename__} row with id {row_id}")
         return row
 
-    def _all(self, query: Select[tuple[Row]]) -> list[Row]:
+    def _all(self, query: Select[Any]) -> list[Row]:
         with self.session() as session:
             return list(session.scalars(query))
