@@ -107,6 +107,7 @@ class HazardResponder:
         self.reporter = reporter
         # What the vehicle flies: its own LQR until a set of ours is verified on it.
         self.active_K: np.ndarray = planner.K_nom
+        self._verified_K: np.ndarray | None = None  # the last set of ours verified on it
         # Uploads from the response thread and from late solves must never interleave: two
         # matrices staged at once could be committed as one.
         self._upload_lock = threading.Lock()
@@ -183,7 +184,9 @@ class HazardResponder:
         outcome: ResponseOutcome,
         generation: int | None = None,
     ) -> ResponseOutcome:
-        if np.array_equal(solved.K, self.active_K):  # e.g. the online set is the fallback
+        if self._verified_K is not None and np.array_equal(solved.K, self._verified_K):
+            # e.g. the online set is the fallback just verified: uploading it again changes
+            # nothing on the vehicle and costs a gain id and ~100 round trips
             log.info("online %s set equals the one flown: not uploaded again", solved.cause.value)
             return outcome
         return self._upload(
@@ -299,7 +302,7 @@ class HazardResponder:
                     message=result.message, **common)  # fmt: skip
         if status is not GainStatus.VERIFIED:
             return status, None
-        self.active_K = K
+        self.active_K = self._verified_K = K
         return status, ResponseOutcome(cause, origin, gain_id, finished_s - detected_s)
 
     def _record_risk_to_go(
