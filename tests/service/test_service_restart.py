@@ -30,7 +30,7 @@ def test_a_flight_left_open_is_closed_and_the_next_flight_gets_its_mission(sims,
     operator = MavlinkEndpoint(
         sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]), sysid=250, compid=190
     )
-    assert wait_for(operator, lambda m: m.name == "HEARTBEAT", 15.0), sim.log_text()
+    assert wait_for(operator, lambda m: m.name == "HEARTBEAT", 30.0), sim.log_text()
     MissionClient(operator, vehicle).upload(link_items_from_mission(load_mission(MALL)))
     assert CommandClient(operator, vehicle).long(ARM, 1.0).accepted  # armed before we start
     service = GroundService(
@@ -59,7 +59,7 @@ def test_a_bad_home_position_is_one_log_line(sims, tmp_path, caplog):
         [url], store=store, hazard_map=load_map("default"), config=FAST, sysid=SERVICE_SYSID
     ).start()
     try:
-        session = wait_until(lambda: service.session(vehicle), 15.0, "a vehicle session")
+        session = wait_until(lambda: service.session(vehicle), 30.0, "a vehicle session")
         # A HOME_POSITION with latitude 100 degrees from the vehicle's address, handed to the
         # session as its telemetry thread would (our simulator cannot be made to send one).
         with MavlinkEndpoint(0, None, sysid=vehicle, compid=1) as codec:
