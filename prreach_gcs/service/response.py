@@ -107,7 +107,7 @@ class HazardResponder:
         self.reporter = reporter
         # What the vehicle flies: its own LQR until a set of ours is verified on it.
         self.active_K: np.ndarray = planner.K_nom
-        self._verified_K: np.ndarray | None = None  # the last set of ours verified on it
+        self._verified_K: np.ndarray | None = None  # verified on it by the current response
         # Uploads from the response thread and from late solves must never interleave: two
         # matrices staged at once could be committed as one.
         self._upload_lock = threading.Lock()
@@ -127,6 +127,7 @@ class HazardResponder:
         with self._lock:
             self._generation += 1
             generation = self._generation
+            self._verified_K = None  # each response confirms its own set on the vehicle
         self._event(EventKind.HAZARD_DETECTED, detected_s, at_s=detected_s, cause=cause.value,
                     signal=change.signal, **change.details)  # fmt: skip
         future = self.executor.submit(self._solve, cause, state)
