@@ -1,9 +1,11 @@
 """The ground service: MAVLink links, vehicle discovery, one session per vehicle.
 
-``GroundService(urls, ...)`` opens one endpoint per URL (``udpin:HOST:PORT`` listens and
-answers whoever spoke, as QGroundControl on 14550 does; ``udpout:HOST:PORT`` sends there from
-an ephemeral port), and starts a :class:`~prreach_gcs.service.vehicle.VehicleSession` for every
-autopilot whose HEARTBEAT it hears.  Online solves of every vehicle share one worker pool.
+``GroundService(urls, ...)`` opens one endpoint per URL (``udpin:HOST:PORT`` listens, as
+QGroundControl on 14550 does, and answers the address its vehicle's heartbeats come from;
+``udpout:HOST:PORT`` sends there from an ephemeral port), and starts a
+:class:`~prreach_gcs.service.vehicle.VehicleSession` for the vehicle of each link: the first
+autopilot it hears, or the configured system ids.  Online solves of every vehicle share one
+worker pool.
 """
 
 from __future__ import annotations
