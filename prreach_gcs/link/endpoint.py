@@ -365,9 +365,9 @@ def open_endpoint(
     host, _, port_text = address.rpartition(":")
     if scheme not in ("udpin", "udpout") or not host or not port_text.isdigit():
         raise ValueError(f"MAVLink URL {url!r}: expected udpin:HOST:PORT or udpout:HOST:PORT")
-    port = int(port_text)
-    if not 1 <= port <= 65535:
-        raise ValueError(f"MAVLink URL {url!r}: port {port} is outside 1..65535")
+    port, lowest = int(port_text), 0 if scheme == "udpin" else 1  # udpin port 0: ephemeral
+    if not lowest <= port <= 65535:
+        raise ValueError(f"MAVLink URL {url!r}: port {port} is outside {lowest}..65535")
     signing: dict[str, Any] = {
         "signing_key": signing_key,
         "accept_unsigned": None if signing_key is None else px4_accepts_unsigned,

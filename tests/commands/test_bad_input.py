@@ -55,7 +55,7 @@ def test_reproduce_refuses_a_file_as_its_output_directory(capsys, tmp_path):
 @pytest.mark.parametrize(
     ("extra", "pattern"),
     [
-        (["--mavlink", "udpin:127.0.0.1:99999"], "port 99999 is outside 1..65535"),
+        (["--mavlink", "udpin:127.0.0.1:99999"], "port 99999 is outside 0..65535"),
         (["--deadline", "-1"], "response_deadline_s must be a positive number, got -1.0"),
         (["--deadline", "nan"], "response_deadline_s must be a positive number, got nan"),
         (["--sysid", "999"], "system id must be 1..255"),
