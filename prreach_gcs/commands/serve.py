@@ -2,8 +2,9 @@
 
 Assesses each vehicle's mission on connect and on change, answers PX4 arm authorisation,
 watches telemetry for hazard causes and uploads verified risk-bounded gains; every event goes
-to the database and, one line each, to standard output.  Stops on SIGINT / SIGTERM or after
-``--duration`` seconds.
+to the database and, one line each, to standard output.  The REST API (``--http``) runs in the
+same process; ``--mavlink none`` serves it with no vehicle link.  Stops on SIGINT / SIGTERM or
+after ``--duration`` seconds.
 """
 
 from __future__ import annotations
@@ -16,9 +17,11 @@ import sys
 import threading
 from collections.abc import Sequence
 
+from prreach_gcs.api.server import DEFAULT_HTTP, service_api
 from prreach_gcs.link import load_signing_key
 from prreach_gcs.maps.errors import MapDataError
 from prreach_gcs.maps.registry import load_map
+from prreach_gcs.report.assessment import assessment_png
 from prreach_gcs.report.events import format_event
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.hazards import HazardConfig
@@ -40,7 +43,17 @@ def register(parser: argparse.ArgumentParser) -> None:
         "--mavlink",
         action="append",
         metavar="URL",
-        help=f"udpin:HOST:PORT or udpout:HOST:PORT, repeatable (default {DEFAULT_URL})",
+        help=f"udpin:HOST:PORT or udpout:HOST:PORT, repeatable (default {DEFAULT_URL}); "
+        "'none' runs the API with no vehicle link",
+    )
+    parser.add_argument(
+        "--http",
+        default=DEFAULT_HTTP,
+        metavar="HOST:PORT",
+        help=f"serve the REST API there (default {DEFAULT_HTTP}); 'none' for no API",
+    )
+    parser.add_argument(
+        "--operator", metavar="ORG", help="assign the vehicles the links discover to ORG"
     )
     parser.add_argument(
         "--db",
@@ -103,15 +116,20 @@ def run(args: argparse.Namespace) -> int:
         urls = args.mavlink or [DEFAULT_URL]
         keys = signing_keys(args.signing_key or [], urls)
         store = create_store(args.db)
-        service = GroundService(
-            urls,
-            store=store,
-            hazard_map=hazard_map,
-            config=config,
-            sysid=args.sysid,
-            signing_keys=keys,
-            vehicles=args.vehicle or (),
-        )
+        service = None
+        if urls != ["none"]:
+            service = GroundService(
+                urls,
+                store=store,
+                hazard_map=hazard_map,
+                config=config,
+                sysid=args.sysid,
+                operator=args.operator,
+                render_png=assessment_png,
+                signing_keys=keys,
+                vehicles=args.vehicle or (),
+            )
+        http = None if args.http == "none" else service_api(args.http, store, service)
     except (MapDataError, ValueError, OSError) as error:
         print(f"prreach-gcs serve: error: {error}", file=sys.stderr)
         return 2
@@ -119,10 +137,16 @@ def run(args: argparse.Namespace) -> int:
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
-    service.start()
+    if service is not None:
+        service.start()
     try:
+        if http is not None:
+            http.start()
+            print(f"REST API on {http.url}/api/v1 (docs {http.url}/api/v1/docs)", flush=True)
         _tail_events(store, stop, args.duration)
     finally:
+        if http is not None:
+            http.stop()
         _stop_within(service, store, STOP_GRACE_S)
     return 0
 
@@ -141,7 +165,7 @@ def signing_keys(specs: Sequence[str], urls: Sequence[str]) -> dict[str, bytes]:
     return keys
 
 
-def _stop_within(service: GroundService, store: Store, grace_s: float) -> None:
+def _stop_within(service: GroundService | None, store: Store, grace_s: float) -> None:
     """Stop the service, or leave the process once ``grace_s`` has passed.
 
     An assessment or solve under way cannot be interrupted and may run for a minute; a
@@ -149,6 +173,9 @@ def _stop_within(service: GroundService, store: Store, grace_s: float) -> None:
     is already committed when written, and an abandoned assessment is redone on the next
     start, so nothing is lost by leaving.
     """
+    if service is None:
+        store.dispose()
+        return
     stopper = threading.Thread(target=service.stop, name="stop", daemon=True)
     stopper.start()
     stopper.join(grace_s)

@@ -15,6 +15,13 @@ from prreach_gcs.link.endpoint import (
     px4_accepts_unsigned,
 )
 from prreach_gcs.link.errors import LinkError, LinkTimeoutError, ProtocolError
+from prreach_gcs.link.fence import (
+    FenceDecodeError,
+    FenceZone,
+    RallyPoint,
+    decode_fence,
+    decode_rally,
+)
 from prreach_gcs.link.gains import (
     GAIN_ID_PARAM,
     GAIN_SHAPE,
@@ -42,6 +49,8 @@ __all__ = [
     "Channel",
     "CommandAck",
     "CommandClient",
+    "FenceDecodeError",
+    "FenceZone",
     "GainStatus",
     "GainUploadResult",
     "LinkError",
@@ -56,9 +65,12 @@ __all__ = [
     "ParamClient",
     "ParamType",
     "ProtocolError",
+    "RallyPoint",
     "SigningKeyError",
     "Transport",
+    "decode_fence",
     "decode_param_value",
+    "decode_rally",
     "encode_param_value",
     "float32",
     "gain_param_name",

@@ -49,9 +49,10 @@ from prreach_gcs.service.arm import arm_decision
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
 from prreach_gcs.service.convert import mission_from_link_items
 from prreach_gcs.service.errors import BadInputError
+from prreach_gcs.service.geometry import PngRenderer, assessment_artifacts
 from prreach_gcs.service.hazards import HazardChange, HazardConfig, HazardDetector
 from prreach_gcs.service.online import OnlinePlanner
-from prreach_gcs.service.records import save_assessment, stored_offline_sets
+from prreach_gcs.service.records import save_artifacts_of, save_assessment, stored_offline_sets
 from prreach_gcs.service.response import HazardResponder, VehicleState
 from prreach_gcs.store import EventKind, Store
 
@@ -118,6 +119,7 @@ class VehicleSession:
         solver_pool: Executor,
         config: ServiceConfig | None = None,
         clock: Callable[[], float] = time.monotonic,
+        render_png: PngRenderer | None = None,
     ) -> None:
         if hazard_map.frame is None:
             raise BadInputError(f"map {hazard_map.name!r} has no geographic frame")
@@ -125,6 +127,7 @@ class VehicleSession:
         self.map, self.frame = hazard_map, hazard_map.frame
         self.config = config or ServiceConfig()
         self.clock, self.solver_pool = clock, solver_pool
+        self.render_png = render_png  # the plot of each assessment, if given
         self.vehicle_id = store.upsert_vehicle(key, system_id=sysid).id
         store.close_open_flights(self.vehicle_id)  # left open by a service that was killed
         self.detector = HazardDetector(self.config.hazards, clock=clock)
@@ -138,6 +141,8 @@ class VehicleSession:
         self.mission_record_id: int | None = None
         self.connected = False
         self.assessing = False
+        self.custom_mode: int | None = None  # PX4's, from the last HEARTBEAT
+        self.arm_threshold = self.config.assessment.threshold  # an operator may change it
         self.kinematics = _Kinematics()
         self._last_heartbeat_s = -np.inf
         self._mission_key: tuple[int, int] | None = None
@@ -158,6 +163,17 @@ class VehicleSession:
         self._gain_params = ParamClient(router.subscribe(), sysid)  # the response thread
         self._thread = threading.Thread(target=self._run, name=f"telemetry-{sysid}", daemon=True)
         self.assessed = threading.Event()  # set after each stored assessment (tests, demo)
+
+    @property
+    def armed(self) -> bool:
+        return self._armed
+
+    def position_wgs84(self) -> tuple[float, float, float] | None:
+        """Latitude, longitude (deg) and altitude (m) of the last LOCAL_POSITION_NED."""
+        if self._home_frame is None or self.kinematics.time_s == 0.0:
+            return None
+        lat, lon, alt = self._home_frame.to_wgs84(*self.kinematics.position_ned_m)
+        return float(lat), float(lon), float(alt)
 
     # -- lifecycle ------------------------------------------------------------------------
     def start(self) -> VehicleSession:
@@ -217,6 +233,7 @@ class VehicleSession:
             self._event(EventKind.CONNECTED)
             self._sync.submit(self._safely, self._request_rates)
             self._schedule_sync()
+        self.custom_mode = int(message["custom_mode"])
         armed = is_armed(message)
         if armed and not self._armed:
             flight = self.store.start_flight(self.vehicle_id, mission_id=self.mission_record_id)
@@ -265,7 +282,7 @@ class VehicleSession:
             mission_sha256=sha,
             assessed_sha256=None if assessment is None else assessment.mission_sha256,
             risk=None if assessment is None else assessment.risk,
-            threshold=self.config.assessment.threshold,
+            threshold=self.arm_threshold,
             assessment_pending=self.assessing,
         )
         # Persist the decision before the vehicle can act on it: the record leads the deed.
@@ -307,9 +324,14 @@ class VehicleSession:
         if self.home is not None and not self._stop.is_set():
             self._sync.submit(self._safely, self._sync_mission)
 
-    def _sync_mission(self) -> None:
+    def reassess(self) -> None:
+        """Download and assess the current mission again, even if it has not changed."""
+        if not self._stop.is_set():
+            self._sync.submit(self._safely, self._sync_mission, True)
+
+    def _sync_mission(self, force: bool = False) -> None:
         try:
-            self._download_and_assess()
+            self._download_and_assess(force)
         finally:
             self._answer_pending()
 
@@ -327,7 +349,7 @@ class VehicleSession:
         with self._pending_lock:  # one step, so a hazard is never between queue and answer
             self._mission_synced, self.assessing = True, assessing
 
-    def _download_and_assess(self) -> None:
+    def _download_and_assess(self, force: bool) -> None:
         if self.home is None:
             return
         try:
@@ -346,7 +368,7 @@ class VehicleSession:
             self._event(EventKind.FAILED, stage="mission", error=str(error))
             self._synced()
             return
-        if self.mission is not None and mission.digest() == self.mission.digest():
+        if not force and self.mission is not None and mission.digest() == self.mission.digest():
             self._synced()
             return
         self.mission = mission
@@ -400,6 +422,12 @@ class VehicleSession:
             threshold=config.threshold,
         )
         self.assessed.set()
+        # After the figures: drawing takes a while, and the API's links need it only later.
+        save_artifacts_of(
+            self.store,
+            saved.assessment.id,
+            assessment_artifacts(assessment, self.map, self.render_png),
+        )
 
     def _respond_with(self, mission: Mission, verified: dict[Cause, np.ndarray]) -> None:
         """Answer hazards on ``mission`` with these verified offline sets from now on."""

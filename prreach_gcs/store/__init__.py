@@ -1,9 +1,11 @@
 """Persistence (SQLAlchemy 2): SQLite file by default, PostgreSQL by URL."""
 
+from prreach_gcs.store.access import ApiToken, AuditEntry, Role
 from prreach_gcs.store.database import DEFAULT_URL, make_engine
 from prreach_gcs.store.models import (
     Assessment,
     AssessmentRisk,
+    AssessmentStatus,
     Event,
     EventKind,
     Flight,
@@ -21,11 +23,16 @@ from prreach_gcs.store.store import (
     StoreUnavailableError,
     create_store,
 )
+from prreach_gcs.store.submissions import AssessmentArtifacts
 
 __all__ = [
     "DEFAULT_URL",
+    "ApiToken",
     "Assessment",
+    "AssessmentArtifacts",
     "AssessmentRisk",
+    "AssessmentStatus",
+    "AuditEntry",
     "Event",
     "EventKind",
     "Flight",
@@ -35,6 +42,7 @@ __all__ = [
     "MissionRecord",
     "NotFoundError",
     "RiskRow",
+    "Role",
     "Store",
     "StoreUnavailableError",
     "Vehicle",
