@@ -11,6 +11,7 @@ from fastapi import FastAPI
 
 from prreach_gcs.api.app import create_app
 from prreach_gcs.api.settings import ApiSettings
+from prreach_gcs.api.web import WEB_DIR
 from prreach_gcs.report.assessment import assessment_png
 from prreach_gcs.service.fleet import GroundFleet
 from prreach_gcs.service.jobs import AssessmentQueue
@@ -86,7 +87,7 @@ class ApiServer:
 def service_api(address: str, store: Store, service: GroundService | None) -> ApiServer:
     """The API of ``serve``: over ``store``, with ``service``'s vehicles live when it runs."""
     host, port = parse_address(address)
-    settings = ApiSettings()
+    settings = ApiSettings(web_dir=WEB_DIR)
     fleet = None if service is None else GroundFleet(service)
     queue = AssessmentQueue(store, render_png=assessment_png)
     app = create_app(settings, store=store, fleet=fleet, queue=queue)

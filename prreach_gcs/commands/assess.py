@@ -18,8 +18,17 @@ from prreach_gcs.engine.dynamics import PAPER_WIND
 from prreach_gcs.engine.errors import EngineError
 from prreach_gcs.maps.errors import MapDataError
 from prreach_gcs.maps.registry import NamedMap, load_map
-from prreach_gcs.mission import DEFAULT_CRUISE_SPEED_M_S, MissionError, load_mission
+from prreach_gcs.mission import (
+    DEFAULT_CRUISE_SPEED_M_S,
+    Mission,
+    MissionError,
+    file_format,
+    load_mission,
+)
+from prreach_gcs.mission.plan import write_plan
+from prreach_gcs.planning import SuggestSettings
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
+from prreach_gcs.service.suggestion import suggest_mission
 from prreach_gcs.store import Store, Verdict, create_store
 
 EXIT_ACCEPT, EXIT_REJECT, EXIT_ERROR = 0, 1, 2
@@ -33,6 +42,33 @@ def register(parser: argparse.ArgumentParser) -> None:
         "Exit code 0 when the risk is within the threshold, 1 when not, 2 on error."
     )
     parser.add_argument("mission", help="mission file (.plan JSON or QGC WPL 110 text)")
+    add_assessment_options(parser)
+    parser.add_argument("--json", metavar="OUT", help="write the full assessment ('-' = stdout)")
+    parser.add_argument("--plot", metavar="OUT.png", help="plot map, mission and reach sets")
+    parser.add_argument(
+        "--db",
+        metavar="URL",
+        help="also store mission, assessment and gain sets (SQLAlchemy URL or SQLite file path)",
+    )
+    parser.add_argument(
+        "--suggest",
+        metavar="OUT.plan",
+        help="search a lower-risk route that keeps take-off, landing and fixed waypoints "
+        "(docs/planning.md) and write the best variant as a QGroundControl .plan",
+    )
+    parser.add_argument(
+        "--corridor",
+        type=float,
+        metavar="M",
+        default=SuggestSettings().corridor_m,
+        help="how far (m) a suggested route may leave the original one "
+        f"(default {SuggestSettings().corridor_m:g})",
+    )
+    parser.set_defaults(func=run)
+
+
+def add_assessment_options(parser: argparse.ArgumentParser) -> None:
+    """The map and the assumptions of an assessment (shared with ``assess-batch``)."""
     parser.add_argument(
         "--map",
         default="default",
@@ -89,55 +125,90 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--no-gains", action="store_true", help="skip the PRR-offline gain solves (assessment only)"
     )
-    parser.add_argument("--json", metavar="OUT", help="write the full assessment ('-' = stdout)")
-    parser.add_argument("--plot", metavar="OUT.png", help="plot map, mission and reach sets")
-    parser.add_argument(
-        "--db",
-        metavar="URL",
-        help="also store mission, assessment and gain sets (SQLAlchemy URL or SQLite file path)",
+
+
+def assessment_config(args: argparse.Namespace) -> AssessmentConfig:
+    """The :class:`AssessmentConfig` of the options :func:`add_assessment_options` added."""
+    return AssessmentConfig(
+        threshold=args.threshold,
+        period_steps=args.period_steps,
+        horizon=args.horizon,
+        position_uncertainty_m=args.position_uncertainty,
+        loss_of_control_per_h=args.loss_rate,
+        wind_m_s=(args.wind[0], args.wind[1]),
+        solve_gains=not args.no_gains,
     )
-    parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     try:
-        config = AssessmentConfig(
-            threshold=args.threshold,
-            period_steps=args.period_steps,
-            horizon=args.horizon,
-            position_uncertainty_m=args.position_uncertainty,
-            loss_of_control_per_h=args.loss_rate,
-            wind_m_s=(args.wind[0], args.wind[1]),
-            solve_gains=not args.no_gains,
-        )
-        for flag, path in (("--json", args.json), ("--plot", args.plot)):
+        config = assessment_config(args)
+        outputs = (("--json", args.json), ("--plot", args.plot), ("--suggest", args.suggest))
+        for flag, path in outputs:
             if path not in (None, "-"):
                 check_output_file(path, flag)
         mission = load_mission(args.mission, cruise_speed_m_s=args.cruise_speed)
-        named = _geo_map(args.map)
+        named = geo_map(args.map)
         store = create_store(args.db) if args.db else None
     except (MissionError, MapDataError, EngineError, ValueError, OSError) as error:
         return _error(error)
+    out = sys.stderr if args.json == "-" else sys.stdout
     try:
         assessment = assess_mission(
             mission, named.maps, named.frame, config=config, map_name=named.name
         )
-        _print_summary(assessment, sys.stderr if args.json == "-" else sys.stdout)
+        _print_summary(assessment, out)
         _write_outputs(assessment, named, args, store)
     except (MissionError, EngineError, ValueError, OSError) as error:
         return _error(error)
     finally:
         if store is not None:
             store.dispose()
+    if args.suggest:
+        try:
+            _suggest(mission, assessment, named, config, args, out)
+        except (MissionError, EngineError, ValueError, OSError) as error:
+            return _error(error, "--suggest: ")
     return EXIT_ACCEPT if assessment.verdict is Verdict.ACCEPT else EXIT_REJECT
 
 
-def _error(error: Exception) -> int:
-    print(f"prreach-gcs assess: error: {error}", file=sys.stderr)
+def _error(error: Exception, context: str = "") -> int:
+    print(f"prreach-gcs assess: error: {context}{error}", file=sys.stderr)
     return EXIT_ERROR
 
 
-def _geo_map(spec: str) -> NamedMap:
+def _suggest(
+    mission: Mission,
+    before: MissionAssessment,
+    named: NamedMap,
+    config: AssessmentConfig,
+    args: argparse.Namespace,
+    out: TextIO,
+) -> None:
+    """Search, write the best variant, and print its full assessment beside the original's."""
+    settings = SuggestSettings(corridor_m=args.corridor)
+    frame = named.frame
+    if frame is None:  # geo_map refuses these already
+        raise ValueError(f"map {named.name!r} has no geographic frame")
+    suggestion = suggest_mission(mission, named.maps, frame, config, settings=settings)
+    write_plan(suggestion.best.mission, args.suggest)
+    after = assess_mission(
+        suggestion.best.mission, named.maps, frame, config=config, map_name=named.name
+    )
+    print(f"suggestion ({args.suggest}, {len(suggestion.best.mission.items)} items):", file=out)
+    _print_contributors(after.to_dict()["contributors"], out)
+    print(f"  search (nominal gains): {suggestion.note()}", file=out)
+    print(
+        f"suggested route: risk {before.risk:.3e} -> {after.risk:.3e} "
+        f"({after.scored_gains} gains), {suggestion.extra_distance_m:+.0f} m, "
+        f"{suggestion.extra_time_s:+.0f} s: {after.verdict.value.upper()} "
+        f"vs threshold {config.threshold:.3e}",
+        file=out,
+    )
+
+
+def geo_map(spec: str) -> NamedMap:
+    """The map ``spec`` names, which must have a geographic frame (missions are WGS84)."""
     named = load_map(spec)
     if named.frame is None:
         raise MapDataError(
@@ -166,8 +237,9 @@ def _write_outputs(
 
         path = Path(args.mission)
         text = path.read_text(encoding="utf-8")
-        file_format = "wpl" if text.lstrip().startswith("QGC WPL") else "plan"
-        saved = save_assessment(store, assessment, text, file_format=file_format, name=path.name)
+        saved = save_assessment(
+            store, assessment, text, file_format=file_format(text), name=path.name
+        )
         print(
             f"stored: mission {saved.mission.id}, assessment {saved.assessment.id}, "
             f"{len(saved.gain_sets)} gain sets"
@@ -217,6 +289,7 @@ def _print_summary(assessment: MissionAssessment, out: TextIO) -> None:
             f"({gain_set['solve_time_s'] * 1e3:.0f} ms; {gain_set['message']})",
             file=out,
         )
+    _print_contributors(document["contributors"], out)
     print(
         f"success probability {document['success_probability']:.6f}, risk "
         f"{document['risk']:.3e} vs threshold {document['threshold']:.3e} "
@@ -224,3 +297,16 @@ def _print_summary(assessment: MissionAssessment, out: TextIO) -> None:
         + (f" ({document['reason']})" if document["reason"] else ""),
         file=out,
     )
+
+
+def _print_contributors(contributors: dict, out: TextIO) -> None:
+    """Where the risk comes from: shares by cause and outcome, then the top parts."""
+    split = ", ".join(
+        f"{name} {share:.1%}"
+        for group in ("causes", "outcomes")
+        for name, share in contributors[group].items()
+    )
+    print(f"where the risk comes from ({split}):", file=out)
+    for kind in ("legs", "windows", "areas"):
+        for entry in contributors[kind][:3]:
+            print(f"  {entry['share']:6.1%} {entry['risk']:.2e}  {entry['label']}", file=out)

@@ -57,7 +57,7 @@ def px4_accepts_unsigned(msg_id: int) -> bool:
     return msg_id in PX4_UNSIGNED_MESSAGES
 
 
-class _MAVLink(mavlink.MAVLink):
+class _MAVLink(mavlink.MAVLink):  # type: ignore[misc]  # pymavlink has no stubs
     """pymavlink's codec with the signature checked before the timestamp is recorded.
 
     pymavlink 2.4 stores a new stream's timestamp before it compares the signature, so a few

@@ -26,16 +26,19 @@ _HEADER_V2 = 10
 
 
 def _extended(base: type[Any], names: tuple[str, ...], layout: str) -> type[Any]:
-    class Extended(base):  # type: ignore[misc, valid-type]
+    class Extended(base):  # type: ignore[misc]
         def __init__(self, **fields: Any) -> None:
             self._extension_values = tuple(int(fields.pop(n, 0)) for n in names)
             super().__init__(**fields)
             for name, value in zip(names, self._extension_values, strict=True):
                 setattr(self, name, value)
 
-        def _pack(self, mav: Any, crc_extra: int, payload: bytes, force_mavlink1: bool = False):
+        def _pack(
+            self, mav: Any, crc_extra: int, payload: bytes, force_mavlink1: bool = False
+        ) -> bytes:
             extra = struct.pack(layout, *self._extension_values)
-            return super()._pack(mav, crc_extra, payload + extra, force_mavlink1=force_mavlink1)
+            packed: bytes = super()._pack(mav, crc_extra, payload + extra, force_mavlink1)
+            return packed
 
     Extended.__name__ = f"{base.__name__}_extended"
     return Extended

@@ -15,6 +15,7 @@ state, and the locking discipline around it, over several modules.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import logging
 import math
@@ -28,9 +29,12 @@ from typing import Any
 import numpy as np
 
 from prreach_gcs.engine.dynamics import N_STATES, Cause
+from prreach_gcs.engine.evaluation import Claim
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.link import (
+    CommandAck,
     CommandClient,
+    GainUploadResult,
     LinkError,
     LinkRouter,
     Message,
@@ -40,13 +44,14 @@ from prreach_gcs.link import (
     send_command_ack,
     upload_gain_set,
 )
-from prreach_gcs.link.gains import GAIN_ID_PARAM
+from prreach_gcs.link.gains import GAIN_ID_PARAM, GainStatus
 from prreach_gcs.link.ids import Command, Result
 from prreach_gcs.link.telemetry import home_position, is_armed, local_position, sample_from_message
 from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.mission import Home, Mission, MissionError, format_plan
 from prreach_gcs.service.arm import arm_decision
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
+from prreach_gcs.service.contingencies import Action, contingency_command, planner_contingencies
 from prreach_gcs.service.convert import mission_from_link_items
 from prreach_gcs.service.errors import BadInputError
 from prreach_gcs.service.geometry import PngRenderer, assessment_artifacts
@@ -79,6 +84,8 @@ class ServiceConfig:
     # Late solves still fly, after the fallback: a short deadline bounds the time to a safe set.
     response_deadline_s: float = 0.05
     heartbeat_timeout_s: float = 3.0
+    # A dead replica's vehicles are taken over within this (see prreach_gcs.service.lease).
+    lease_ttl_s: float = 3.0
     mission_poll_s: float = 10.0
     arm_validity_s: float = 60.0  # how long an authorisation lasts (COMMAND_ACK result_param2)
     # Detection latency is samples / rate: at PX4's default 1-5 Hz three samples take 0.6-3 s.
@@ -119,6 +126,7 @@ class VehicleSession:
         solver_pool: Executor,
         config: ServiceConfig | None = None,
         clock: Callable[[], float] = time.monotonic,
+        may_command: Callable[[], bool] = lambda: True,
         render_png: PngRenderer | None = None,
     ) -> None:
         if hazard_map.frame is None:
@@ -127,6 +135,11 @@ class VehicleSession:
         self.map, self.frame = hazard_map, hazard_map.frame
         self.config = config or ServiceConfig()
         self.clock, self.solver_pool = clock, solver_pool
+        # False while another replica holds this vehicle's lease: then we only watch
+        # (telemetry, mission, assessment) and never send it a command or a gain set.
+        self.may_command = may_command
+        self._unanswered: set[Cause] = set()  # hazards seen while not commanding
+        self._took_command = threading.Event()  # set by the lease thread, read by telemetry
         self.render_png = render_png  # the plot of each assessment, if given
         self.vehicle_id = store.upsert_vehicle(key, system_id=sysid).id
         store.close_open_flights(self.vehicle_id)  # left open by a service that was killed
@@ -274,6 +287,7 @@ class VehicleSession:
         if (
             int(message["command"]) != Command.ARM_AUTHORIZATION_REQUEST
             or int(message["target_system"]) != self.gcs_sysid
+            or not self.may_command()
         ):
             return
         sha = None if self.mission is None else self.mission.digest()
@@ -303,9 +317,12 @@ class VehicleSession:
             self._event(EventKind.DISCONNECTED, silent_s=now_s - self._last_heartbeat_s)
         if self.connected and not self._armed and now_s >= self._next_poll_s:
             self._schedule_sync()
+        self._answer_unanswered(now_s)
 
     def _request_rates(self) -> None:
         """SET_MESSAGE_INTERVAL for the messages the hazard detector reads."""
+        if not self.may_command():
+            return  # the leaseholder asks; we take the vehicle's current rates
         interval_us = 1e6 / self.config.hazard_message_rate_hz
         commands = CommandClient(self._transfers, self.sysid)
         for name in HAZARD_MESSAGES:
@@ -439,16 +456,21 @@ class VehicleSession:
         # cause's dynamics, though not risk-bounded; the stored assessment says which cause
         # has a verified set.
         fallback = {cause: verified.get(cause, K) for cause, K in self.planner.K_lqr.items()}
-        self.responder = self._responder(self.planner, fallback)
+        claims = {cause: Claim.MEETS_THRESHOLDS for cause in verified}
+        self.responder = self._responder(self.planner, fallback, claims)
 
     def _responder(
-        self, planner: OnlinePlanner, offline: dict[Cause, np.ndarray]
+        self,
+        planner: OnlinePlanner,
+        offline: dict[Cause, np.ndarray],
+        claims: dict[Cause, Claim],
     ) -> HazardResponder:
         active = int(self._params.get(GAIN_ID_PARAM).value)
         return HazardResponder(
             planner=planner,
             offline_gains=offline,
-            upload=lambda K, gain_id: upload_gain_set(self._gain_params, K, gain_id),
+            offline_claims=claims,
+            upload=self._upload_gains,
             store=self.store,
             executor=self.solver_pool,
             gain_ids=itertools.count(active + 1),
@@ -456,8 +478,16 @@ class VehicleSession:
             flight_id=self.flight_id,
             deadline_s=self.config.response_deadline_s,
             reporter=self._report,
+            contingencies=functools.partial(planner_contingencies, planner),
             clock=self.clock,
         )
+
+    def _upload_gains(self, K: np.ndarray, gain_id: int) -> GainUploadResult:
+        if not self.may_command():  # the lease went between the decision and the upload
+            return GainUploadResult(
+                GainStatus.FAILED, gain_id, None, "not sent: another replica holds the lease", 0.0
+            )
+        return upload_gain_set(self._gain_params, K, gain_id)
 
     # -- hazards --------------------------------------------------------------------------
     def _on_hazard(self, change: HazardChange) -> None:
@@ -465,6 +495,10 @@ class VehicleSession:
             log.info("vehicle %d: %s cleared (%s)", self.sysid, change.cause, change.signal)
             with self._pending_lock:
                 self._pending.pop(change.cause, None)
+            return
+        if not self.may_command():
+            log.info("vehicle %d: %s seen; the leaseholder responds", self.sysid, change.cause)
+            self._unanswered.add(change.cause)
             return
         responder, planner = self.responder, self.planner
         if responder is None or planner is None:
@@ -484,6 +518,32 @@ class VehicleSession:
         kinematics, wind = self.kinematics, self.detector.wind_ned_m_s
         self._respond.submit(self._safely, self._respond_to, responder, planner, change,
                              kinematics, wind)  # fmt: skip
+
+    def on_lease(self, held: bool) -> None:
+        """This replica took (or lost) the vehicle's lease: carry on where the last holder
+        stopped, answering any hazard already present (on the telemetry thread's next tick)."""
+        self._event(EventKind.LEASE_TAKEN if held else EventKind.LEASE_LOST)
+        if held and not self._stop.is_set():
+            self._sync.submit(self._safely, self._request_rates)
+            self._respond.submit(self._safely, self._continue_gain_ids)
+            self._took_command.set()
+
+    def _continue_gain_ids(self) -> None:
+        responder = self.responder
+        if responder is not None:  # the last holder may have flown gain ids since we assessed
+            active = int(self._gain_params.get(GAIN_ID_PARAM).value)
+            responder.gain_ids = itertools.count(active + 1)
+
+    def _answer_unanswered(self, now_s: float) -> None:
+        """Hazards seen while another replica commanded (or while our lease was short), once
+        we command: the last holder may not have answered them."""
+        if self._took_command.is_set():
+            self._took_command.clear()
+            self._unanswered |= self.detector.active
+        if self._unanswered and self.may_command():
+            causes, self._unanswered = self._unanswered & self.detector.active, set()
+            for cause in sorted(causes):
+                self._on_hazard(HazardChange(cause, True, now_s, "present on taking command"))
 
     def _respond_to(
         self,
@@ -510,6 +570,37 @@ class VehicleSession:
             time_s = planner.locate(position)
             error[:3] = position - planner.reference_at(time_s)
         return VehicleState(time_s, error, wind)
+
+    # -- operator commands ----------------------------------------------------------------
+    def command_contingency(self, action: Action) -> CommandAck:
+        """Command ``action`` now (an operator's choice from the ``contingencies`` ranking).
+
+        A divert goes to the spot of the latest ranking, at the current altitude.  The vehicle
+        keeps its own failsafes; what it answers is recorded and returned.
+        """
+        target = None
+        if action is Action.DIVERT:
+            target = self._divert_target()
+        command, params = contingency_command(action, target)
+        channel = self.router.subscribe()
+        try:
+            ack = CommandClient(channel, self.sysid, timeout_s=1.0).long(command, *params)
+        finally:
+            self.router.unsubscribe(channel)
+        self._event(EventKind.CONTINGENCY_COMMANDED, action=action.value, command=command,
+                    result=ack.result, accepted=ack.accepted)  # fmt: skip
+        return ack
+
+    def _divert_target(self) -> tuple[float, float, float]:
+        latest = self.store.events(vehicle_id=self.vehicle_id, kinds=[EventKind.CONTINGENCIES])
+        if not latest:
+            raise ValueError("no contingency ranking yet: nothing to divert to")
+        divert = next(o for o in latest[-1].details["ranking"] if o["action"] == Action.DIVERT)
+        north, east, _ = divert["target_ned_m"]
+        altitude = self.kinematics.position_ned_m[2]
+        lat, lon, _ = self.frame.to_wgs84(north, east)
+        home_alt = self.home.altitude_m if self.home is not None else self.frame.alt_m
+        return float(lat), float(lon), float(home_alt - altitude)
 
     # -- helpers --------------------------------------------------------------------------
     def _event(self, kind: EventKind, **details: Any) -> None:

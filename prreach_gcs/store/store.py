@@ -22,10 +22,14 @@ from sqlalchemy.exc import ArgumentError, InterfaceError, NoSuchModuleError, Ope
 from sqlalchemy.orm import Session, sessionmaker
 
 from prreach_gcs.store.database import DEFAULT_URL, database_url, make_engine
+from prreach_gcs.store.migrate import upgrade
 from prreach_gcs.store.models import (
     Assessment,
+    AssessmentBatch,
     AssessmentRisk,
     Base,
+    BatchItem,
+    BatchStatus,
     Event,
     EventKind,
     Flight,
@@ -65,7 +69,8 @@ def create_store(
     create_schema: bool = True,
     echo: bool = False,
 ) -> Store:
-    """Open the store at ``url`` (default ``sqlite:///prreach-gcs.db``) and create its tables.
+    """Open the store at ``url`` (default ``sqlite:///prreach-gcs.db``), migrated to the
+    newest schema unless ``create_schema`` is false.
 
     ``postgresql+psycopg://user@host:5432/db`` selects PostgreSQL; ``schema`` puts every
     table in that PostgreSQL schema (created if missing).
@@ -74,7 +79,7 @@ def create_store(
     try:
         store = Store(make_engine(url, schema=schema, echo=echo))
         if create_schema:
-            store.create_all()
+            store.upgrade()
     except (ArgumentError, NoSuchModuleError) as error:
         raise ValueError(f"--db {url!r} is not a database URL or SQLite file path") from error
     except (OperationalError, InterfaceError) as error:
@@ -102,9 +107,9 @@ class Store:
         self.engine = engine
         self._sessions = sessionmaker(engine, expire_on_commit=False)
 
-    def create_all(self) -> None:
-        """Create missing tables (idempotent; existing data is kept)."""
-        Base.metadata.create_all(self.engine)
+    def upgrade(self) -> str | None:
+        """Migrate to the newest schema (idempotent; existing data is kept); the revision."""
+        return upgrade(self.engine)
 
     def drop_all(self) -> None:
         Base.metadata.drop_all(self.engine)
@@ -182,11 +187,13 @@ class Store:
         result: dict[str, Any],
         risks: Iterable[RiskRow] = (),
         vehicle_id: int | None = None,
+        operator: str | None = None,
     ) -> Assessment:
         """Store an assessment with its per-leg / cause / outcome breakdown."""
         assessment = Assessment(
             mission_id=mission_id,
             vehicle_id=vehicle_id,
+            operator=operator,
             risk=float(risk),
             success_probability=float(success_probability),
             threshold=float(threshold),
@@ -405,6 +412,55 @@ class Store:
         if limit is not None:
             query = query.limit(limit)
         return self._all(query)
+
+    # -- batches --------------------------------------------------------------------------
+    def start_batch(
+        self, total: int, *, config: dict[str, Any] | None = None, operator: str | None = None
+    ) -> AssessmentBatch:
+        with self.session() as session:
+            batch = AssessmentBatch(
+                total=total, config=config or {}, status=BatchStatus.RUNNING, operator=operator
+            )
+            session.add(batch)
+            session.flush()
+            return batch
+
+    def add_batch_item(
+        self,
+        batch_id: int,
+        *,
+        file: str,
+        sha256: str | None,
+        verdict: Verdict | str | None = None,
+        risk: float | None = None,
+        error: str | None = None,
+        assessment_id: int | None = None,
+    ) -> BatchItem:
+        """One mission's outcome: an assessment (``verdict``, ``risk``) or an ``error``."""
+        item = BatchItem(
+            batch_id=batch_id,
+            file=file,
+            sha256=sha256,
+            verdict=None if verdict is None else Verdict(verdict),
+            risk=None if risk is None else float(risk),
+            error=error,
+            assessment_id=assessment_id,
+        )
+        with self.session() as session:
+            session.add(item)
+            session.flush()
+            return item
+
+    def finish_batch(self, batch_id: int, status: BatchStatus | str) -> AssessmentBatch:
+        with self.session() as session:
+            batch = self._get_in(session, AssessmentBatch, batch_id)
+            batch.status, batch.finished_at = BatchStatus(status), utc_now()
+            session.flush()
+            return batch
+
+    def batch(self, batch_id: int) -> AssessmentBatch:
+        """A batch with its items (in the order they finished)."""
+        return self._get(AssessmentBatch, batch_id)
 
     # -- helpers --------------------------------------------------------------------------
     def _get(self, model: type[Row], row_id: int) -> Row:

@@ -101,3 +101,21 @@ def test_assumptions_beyond_limits_are_one_line_errors(capsys, extra, pattern):
     assert main(["assess", str(SAFE), "--no-gains", *FAST, *extra]) == 2
     captured = capsys.readouterr()
     assert captured.out == "" and captured.err.count("\n") == 1 and pattern in captured.err
+
+
+def test_suggest_writes_a_lower_risk_plan_and_prints_before_and_after(tmp_path, capsys):
+    out = tmp_path / "suggested.plan"
+    short_hop = ROOT / "missions" / "center_city_east_short_hop.plan"
+    code = main(["assess", str(short_hop), "--no-gains", "--suggest", str(out), *FAST])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "where the risk comes from" in printed
+    match = re.search(r"suggested route: risk (\S+) -> (\S+) \(nominal gains\)", printed)
+    assert match, printed
+    before, after = (float(v) for v in match.groups())
+    assert after < before
+    suggested = main(["assess", str(out), "--no-gains", "--json", str(tmp_path / "s.json"), *FAST])
+    assert suggested == 0
+    assert json.loads((tmp_path / "s.json").read_text())["risk"] == pytest.approx(
+        after, rel=1e-3
+    )  # printed to 4 digits

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import logging
 
-from prreach_gcs.link import CommandClient, MavlinkEndpoint, MissionClient, ParamClient, wait_for
+from prreach_gcs.link import CommandClient, MavlinkEndpoint, MissionClient, wait_for
 from prreach_gcs.maps import load_map
 from prreach_gcs.mission import load_mission
 from prreach_gcs.service.assessment import AssessmentConfig
@@ -13,7 +13,14 @@ from prreach_gcs.service.hazards import HazardConfig
 from prreach_gcs.service.server import GroundService
 from prreach_gcs.service.vehicle import ServiceConfig
 from prreach_gcs.store import EventKind, create_store
-from tests.service.test_service_sim import ARM, MALL, MALL_HOME, SERVICE_SYSID, wait_until
+from tests.service.test_service_sim import (
+    ARM,
+    MALL,
+    MALL_HOME,
+    SERVICE_SYSID,
+    inject,
+    wait_until,
+)
 
 FAST = ServiceConfig(
     assessment=AssessmentConfig(period_steps=20, horizon=10, solve_gains=False), mission_poll_s=2.0
@@ -82,6 +89,9 @@ def test_a_restarted_service_answers_a_hazard_at_once_with_the_stored_sets(sims,
     config = ServiceConfig(  # with gain solves: the re-assessment takes seconds
         assessment=AssessmentConfig(period_steps=20, horizon=10, solve_gains=True),
         hazards=HazardConfig(wind_threshold_m_s=6.0),
+        # No online solve meets this deadline, so what flies first is the stored offline set
+        # (with the usual 50 ms the anytime solver's set may already be in).
+        response_deadline_s=1e-6,
     )
     sim = sims.start(speed=1.0, extra_args=("--home", MALL_HOME))
     vehicle, url = 1 + sim.instance, f"udpin:127.0.0.1:{sim.ports['gcs_client']}"
@@ -95,7 +105,9 @@ def test_a_restarted_service_answers_a_hazard_at_once_with_the_stored_sets(sims,
         assert wait_for(operator, lambda m: m.name == "HEARTBEAT", 30.0), sim.log_text()
         MissionClient(operator, vehicle).upload(link_items_from_mission(load_mission(MALL)))
         wait_until(lambda: store.events(kinds=[EventKind.ASSESSED]), 120.0, "assessed", store)
-        assert [g for g in store.gain_sets() if g.cause == "wind" and g.details.get("verified")]
+        # rotor: the cause whose offline set meets its thresholds on this mission (wind's
+        # only improves on the current gains under the engine's pipeline)
+        assert [g for g in store.gain_sets() if g.cause == "rotor" and g.details.get("verified")]
     finally:
         first.stop()
     second = GroundService([url], store=store, hazard_map=load_map("default"), config=config,
@@ -103,7 +115,7 @@ def test_a_restarted_service_answers_a_hazard_at_once_with_the_stored_sets(sims,
     try:
         wait_until(lambda: len(store.events(kinds=[EventKind.MISSION_CHANGED])) == 2, 30.0,
                    "the restarted service re-assessing", store, sim)  # fmt: skip
-        ParamClient(operator, vehicle).set("SIH_WIND_E", 9.0, 9)
+        inject("motor", operator, vehicle)
         verified = wait_until(lambda: store.events(kinds=[EventKind.VERIFIED]), 30.0,
                               "the hazard answered", store, sim)  # fmt: skip
         assert len(store.events(kinds=[EventKind.ASSESSED])) == 1, "answered before re-assessed"
