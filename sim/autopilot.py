@@ -16,7 +16,7 @@ from collections.abc import Callable
 import numpy as np
 
 from prreach_gcs.geodesy import LocalFrame
-from prreach_gcs.link import MavlinkEndpoint, Message
+from prreach_gcs.link import MavlinkEndpoint, Message, px4_accepts_unsigned
 from sim.battery import Battery
 from sim.commander import Command, Commander, custom_mode_of
 from sim.constants import (
@@ -49,7 +49,6 @@ __all__ = ["Autopilot", "Port"]
 
 log = logging.getLogger("sim")
 
-_GATED = ("COMMAND_LONG", "COMMAND_INT", "SET_MODE")  # refused unsigned on a signed link
 _MANUAL_MODES = (FlightMode.POSCTL, FlightMode.ORBIT)
 _FAILSAFE_EVERY = 10  # model steps between failsafe checks (10 Hz)
 
@@ -204,6 +203,7 @@ class Autopilot:
             landed_state=self.nav.landed_state,
             mission_seq=mission.current,
             mission_total=len(mission.items),
+            mission_checksum=self.missions.checksum,
             mission_state=mission.state,
             in_mission_mode=self.nav.mode is FlightMode.MISSION,
             wind_n_e=self.vehicle.wind_estimate_m_s(),
@@ -264,15 +264,15 @@ class Autopilot:
         return target is None or target in (0, self.sysid)
 
     def _refused_unsigned(self, port: Port, message: Message) -> bool:
-        if not port.require_signed or message.signed:
+        # As PX4 with signing required: only RADIO_STATUS, ADSB_VEHICLE and COLLISION pass
+        # unsigned; parameter writes and reads, missions and commands need a valid signature.
+        if not port.require_signed or message.signed or px4_accepts_unsigned(message.msg_id):
             return False
-        gated = message.name in _GATED or (
-            message.name == "PARAM_SET" and str(message.get("param_id", "")).startswith("PRR_")
-        )
-        if gated:
-            port.rejected_unsigned += 1
+        port.rejected_unsigned += 1
+        if message.name not in port.refused_names:  # once per name: a flood stays one line
+            port.refused_names.add(message.name)
             log.warning("rejected unsigned %s on signed %s link", message.name, port.name)
-        return gated
+        return True
 
     def _apply_param(self, name: str) -> None:
         if name in ("SIH_WIND_N", "SIH_WIND_E"):

@@ -12,8 +12,10 @@ item after completion is answered by repeating the ACK.  Downloads are answered 
 
 from __future__ import annotations
 
+import json
 import logging
 import time
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -209,6 +211,15 @@ class MissionServer:
         else:
             self._ack(send, peer, MissionResult.UNSUPPORTED, mission_type)
 
+    @property
+    def checksum(self) -> int:
+        """CRC32 of the stored mission items, 0 without any: PX4's ``mission_id`` in
+        MISSION_CURRENT and ``opaque_id`` in MISSION_ACK, which change whenever it does."""
+        if not self.items:
+            return 0
+        text = json.dumps([item.to_fields() for item in self.items], sort_keys=True)
+        return zlib.crc32(text.encode()) or 1
+
     def _ack(
         self, send: Send, peer: tuple[int, int], result: MissionResult, mission_type: int
     ) -> None:
@@ -218,4 +229,5 @@ class MissionServer:
             target_component=peer[1],
             type=int(result),
             mission_type=mission_type,
+            opaque_id=self.checksum if mission_type == 0 else 0,
         )

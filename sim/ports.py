@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from prreach_gcs.link import MavlinkEndpoint, Message
@@ -21,6 +21,7 @@ class Port:
     streams: Streams
     require_signed: bool = False
     rejected_unsigned: int = 0
+    refused_names: set[str] = field(default_factory=set)
 
     def send(self, name: str, **fields: Any) -> None:
         self.endpoint.send(name, **fields)

@@ -51,6 +51,7 @@ class VehicleView:
     landed_state: LandedState
     mission_seq: int
     mission_total: int
+    mission_checksum: int  # PX4's mission_id: CRC32 of the stored mission
     mission_state: MissionState
     in_mission_mode: bool
     wind_n_e: tuple[float, float]
@@ -223,6 +224,7 @@ def _mission_current(ap: VehicleView) -> dict[str, Any]:
         total=ap.mission_total,
         mission_state=int(ap.mission_state),
         mission_mode=1 if ap.in_mission_mode else 0,
+        mission_id=ap.mission_checksum,
     )
 
 

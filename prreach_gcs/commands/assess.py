@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 from typing import TextIO
 
+from prreach_gcs.commands.paths import check_output_file
 from prreach_gcs.engine.dynamics import PAPER_WIND
 from prreach_gcs.engine.errors import EngineError
 from prreach_gcs.maps.errors import MapDataError
@@ -28,7 +29,7 @@ from prreach_gcs.mission.plan import write_plan
 from prreach_gcs.planning import SuggestSettings
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
 from prreach_gcs.service.suggestion import suggest_mission
-from prreach_gcs.store import Verdict
+from prreach_gcs.store import Store, Verdict, create_store
 
 EXIT_ACCEPT, EXIT_REJECT, EXIT_ERROR = 0, 1, 2
 DEFAULTS = AssessmentConfig()
@@ -142,24 +143,38 @@ def assessment_config(args: argparse.Namespace) -> AssessmentConfig:
 def run(args: argparse.Namespace) -> int:
     try:
         config = assessment_config(args)
+        outputs = (("--json", args.json), ("--plot", args.plot), ("--suggest", args.suggest))
+        for flag, path in outputs:
+            if path not in (None, "-"):
+                check_output_file(path, flag)
         mission = load_mission(args.mission, cruise_speed_m_s=args.cruise_speed)
         named = geo_map(args.map)
+        store = create_store(args.db) if args.db else None
+    except (MissionError, MapDataError, EngineError, ValueError, OSError) as error:
+        return _error(error)
+    out = sys.stderr if args.json == "-" else sys.stdout
+    try:
         assessment = assess_mission(
             mission, named.maps, named.frame, config=config, map_name=named.name
         )
-    except (MissionError, MapDataError, EngineError, ValueError, OSError) as error:
-        print(f"prreach-gcs assess: error: {error}", file=sys.stderr)
-        return EXIT_ERROR
-    out = sys.stderr if args.json == "-" else sys.stdout
-    _print_summary(assessment, out)
-    _write_outputs(assessment, named, args)
+        _print_summary(assessment, out)
+        _write_outputs(assessment, named, args, store)
+    except (MissionError, EngineError, ValueError, OSError) as error:
+        return _error(error)
+    finally:
+        if store is not None:
+            store.dispose()
     if args.suggest:
         try:
             _suggest(mission, assessment, named, config, args, out)
         except (MissionError, EngineError, ValueError, OSError) as error:
-            print(f"prreach-gcs assess: error: --suggest: {error}", file=sys.stderr)
-            return EXIT_ERROR
+            return _error(error, "--suggest: ")
     return EXIT_ACCEPT if assessment.verdict is Verdict.ACCEPT else EXIT_REJECT
+
+
+def _error(error: Exception, context: str = "") -> int:
+    print(f"prreach-gcs assess: error: {context}{error}", file=sys.stderr)
+    return EXIT_ERROR
 
 
 def _suggest(
@@ -204,7 +219,7 @@ def geo_map(spec: str) -> NamedMap:
 
 
 def _write_outputs(
-    assessment: MissionAssessment, named: NamedMap, args: argparse.Namespace
+    assessment: MissionAssessment, named: NamedMap, args: argparse.Namespace, store: Store | None
 ) -> None:
     if args.json:
         text = json.dumps(assessment.to_dict(), indent=1)
@@ -217,17 +232,14 @@ def _write_outputs(
 
         outcome = assessment.config.primary_outcome
         plot_assessment(assessment, named.maps[outcome], args.plot, outcome=outcome)
-    if args.db:
+    if store is not None:
         from prreach_gcs.service.records import save_assessment
-        from prreach_gcs.store import create_store
 
-        store = create_store(args.db)
         path = Path(args.mission)
         text = path.read_text(encoding="utf-8")
         saved = save_assessment(
             store, assessment, text, file_format=file_format(text), name=path.name
         )
-        store.dispose()
         print(
             f"stored: mission {saved.mission.id}, assessment {saved.assessment.id}, "
             f"{len(saved.gain_sets)} gain sets"
@@ -281,7 +293,8 @@ def _print_summary(assessment: MissionAssessment, out: TextIO) -> None:
     print(
         f"success probability {document['success_probability']:.6f}, risk "
         f"{document['risk']:.3e} vs threshold {document['threshold']:.3e} "
-        f"({gains} gains): {document['verdict'].upper()}",
+        f"({gains} gains): {document['verdict'].upper()}"
+        + (f" ({document['reason']})" if document["reason"] else ""),
         file=out,
     )
 

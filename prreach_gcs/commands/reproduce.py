@@ -28,11 +28,13 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from prreach_gcs.commands.paths import check_output_dir
     from prreach_gcs.engine.errors import EngineError
     from prreach_gcs.report.reproduction import write_reproduction
 
     names = MAPS if args.map == "all" else (args.map,)
     try:
+        check_output_dir(args.out, "--out")
         write_reproduction(
             args.out,
             names,

@@ -11,12 +11,15 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 import sys
 import threading
+from collections.abc import Sequence
 
 from prreach_gcs.api.server import DEFAULT_HTTP, service_api
 from prreach_gcs.api.web import WEB_DIR, dashboard_ready
+from prreach_gcs.link import load_signing_key
 from prreach_gcs.maps.errors import MapDataError
 from prreach_gcs.maps.registry import load_map
 from prreach_gcs.report.assessment import assessment_png
@@ -29,6 +32,7 @@ from prreach_gcs.store import DEFAULT_URL as DEFAULT_DB
 from prreach_gcs.store import Store, create_store
 
 DEFAULTS = ServiceConfig()
+STOP_GRACE_S = 3.0
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -82,6 +86,21 @@ def register(parser: argparse.ArgumentParser) -> None:
         default=245,
         help="our MAVLink system id (set the vehicle's COM_ARM_AUTH_ID to it)",
     )
+    parser.add_argument(
+        "--signing-key",
+        action="append",
+        metavar="[URL=]FILE",
+        help="MAVLink 2 signing key file (32 raw bytes or 64 hex digits, mode 600) for every "
+        "link, or URL=FILE for one; repeatable (see docs/link.md)",
+    )
+    parser.add_argument(
+        "--vehicle",
+        type=int,
+        action="append",
+        metavar="SYSID",
+        help="serve this vehicle system id on each link (repeatable, at most 8); default: the "
+        "first autopilot each link hears, and no other",
+    )
     parser.add_argument("--duration", type=float, default=None, help="stop after SECONDS")
     parser.set_defaults(func=run)
 
@@ -95,8 +114,9 @@ def run(args: argparse.Namespace) -> int:
             hazards=HazardConfig(wind_threshold_m_s=args.wind_threshold),
             response_deadline_s=args.deadline,
         )
-        store = create_store(args.db)
         urls = args.mavlink or [DEFAULT_URL]
+        keys = signing_keys(args.signing_key or [], urls)
+        store = create_store(args.db)
         service = None
         if urls != ["none"]:
             service = GroundService(
@@ -107,6 +127,8 @@ def run(args: argparse.Namespace) -> int:
                 sysid=args.sysid,
                 operator=args.operator,
                 render_png=assessment_png,
+                signing_keys=keys,
+                vehicles=args.vehicle or (),
             )
         http = None if args.http == "none" else service_api(args.http, store, service)
     except (MapDataError, ValueError, OSError) as error:
@@ -128,10 +150,44 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if http is not None:
             http.stop()
-        if service is not None:
-            service.stop()
-        store.dispose()
+        _stop_within(service, store, STOP_GRACE_S)
     return 0
+
+
+def signing_keys(specs: Sequence[str], urls: Sequence[str]) -> dict[str, bytes]:
+    """``FILE`` keys every link, ``URL=FILE`` one of ``urls`` (later specs win)."""
+    keys: dict[str, bytes] = {}
+    for spec in specs:
+        url, separator, path = spec.partition("=")
+        if not separator:
+            keys.update(dict.fromkeys(urls, load_signing_key(spec)))
+        elif url in urls:
+            keys[url] = load_signing_key(path)
+        else:
+            raise ValueError(f"--signing-key {spec}: {url} is not one of the --mavlink links")
+    return keys
+
+
+def _stop_within(service: GroundService | None, store: Store, grace_s: float) -> None:
+    """Stop the service, or leave the process once ``grace_s`` has passed.
+
+    An assessment or solve under way cannot be interrupted and may run for a minute; a
+    SIGTERM must not wait for it (systemd and Docker kill after ~10 s anyway).  Every record
+    is already committed when written, and an abandoned assessment is redone on the next
+    start, so nothing is lost by leaving.
+    """
+    if service is None:
+        store.dispose()
+        return
+    stopper = threading.Thread(target=service.stop, name="stop", daemon=True)
+    stopper.start()
+    stopper.join(grace_s)
+    if stopper.is_alive():
+        print(f"prreach-gcs serve: work still running after {grace_s:g} s abandoned",
+              file=sys.stderr, flush=True)  # fmt: skip
+        sys.stdout.flush()
+        os._exit(0)  # worker threads would otherwise be joined at exit
+    store.dispose()
 
 
 def _tail_events(store: Store, stop: threading.Event, duration_s: float | None) -> None:

@@ -5,7 +5,15 @@ side of the mission, parameter and gain-set protocols.
 """
 
 from prreach_gcs.link.commands import CommandAck, CommandClient, send_command_ack, wait_for
-from prreach_gcs.link.endpoint import MavlinkEndpoint, Message, Transport, message_id, open_endpoint
+from prreach_gcs.link.endpoint import (
+    PX4_UNSIGNED_MESSAGES,
+    MavlinkEndpoint,
+    Message,
+    Transport,
+    message_id,
+    open_endpoint,
+    px4_accepts_unsigned,
+)
 from prreach_gcs.link.errors import LinkError, LinkTimeoutError, ProtocolError
 from prreach_gcs.link.fence import (
     FenceDecodeError,
@@ -32,10 +40,12 @@ from prreach_gcs.link.params import (
     float32,
 )
 from prreach_gcs.link.router import Channel, LinkRouter
+from prreach_gcs.link.signing import SigningKeyError, load_signing_key
 
 __all__ = [
     "GAIN_ID_PARAM",
     "GAIN_SHAPE",
+    "PX4_UNSIGNED_MESSAGES",
     "Channel",
     "CommandAck",
     "CommandClient",
@@ -56,6 +66,7 @@ __all__ = [
     "ParamType",
     "ProtocolError",
     "RallyPoint",
+    "SigningKeyError",
     "Transport",
     "decode_fence",
     "decode_param_value",
@@ -63,8 +74,10 @@ __all__ = [
     "encode_param_value",
     "float32",
     "gain_param_name",
+    "load_signing_key",
     "message_id",
     "open_endpoint",
+    "px4_accepts_unsigned",
     "send_command_ack",
     "upload_gain_set",
     "wait_for",

@@ -8,30 +8,79 @@ owns a UDP socket (bind local, ``sendto`` remote) and uses pymavlink only as a c
 generated dialect never leaks into callers.
 
 MAVLink 2 signing: with ``signing_key`` set, outgoing frames are signed and incoming frames
-are checked.  Unsigned or badly signed frames are still delivered with ``signed=False`` so the
-caller decides what to accept (the simulator refuses unsigned commands and gain writes on a
-signed link, and accepts telemetry requests).
+are checked.  ``accept_unsigned(msg_id)`` decides which unsigned or badly signed frames are
+delivered at all (the ground service takes only what PX4 itself takes unsigned,
+:data:`PX4_UNSIGNED_MESSAGES`); without it they are delivered with ``signed=False`` and the
+caller decides (the simulator, which logs what it refuses).  A link whose peer signs with
+another key, or signs while we have none, says so once in the log.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
+import hmac
 import logging
 import select
 import socket
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
-__all__ = ["MAVLINK_EPOCH_UNIX_S", "MavlinkEndpoint", "Message", "Transport"]
+from prreach_gcs.link.extensions import EXTENDED_CLASSES, extension_fields
+
+__all__ = [
+    "MAVLINK_EPOCH_UNIX_S",
+    "PX4_UNSIGNED_MESSAGES",
+    "MavlinkEndpoint",
+    "Message",
+    "Transport",
+    "open_endpoint",
+    "px4_accepts_unsigned",
+]
 
 log = logging.getLogger(__name__)
 
 MAVLINK_EPOCH_UNIX_S = 1_420_070_400  # signing timestamps count 10 us ticks from 2015-01-01
 _CLASSES = {cls.msgname: cls for cls in mavlink.mavlink_map.values()}
 _MAX_DATAGRAM = 65_535
+_SIGNED_FLAG = 0x01  # MAVLINK_IFLAG_SIGNED
+# What PX4 accepts unsigned on a link that requires signing (mavlink_sign_control.cpp,
+# ``unsigned_messages``): RADIO_STATUS, ADSB_VEHICLE, COLLISION.  Not HEARTBEAT.
+PX4_UNSIGNED_MESSAGES = frozenset({109, 246, 247})
+
+
+def px4_accepts_unsigned(msg_id: int) -> bool:
+    return msg_id in PX4_UNSIGNED_MESSAGES
+
+
+class _MAVLink(mavlink.MAVLink):  # type: ignore[misc]  # pymavlink has no stubs
+    """pymavlink's codec with the signature checked before the timestamp is recorded.
+
+    pymavlink 2.4 stores a new stream's timestamp before it compares the signature, so a few
+    forged frames with a timestamp far in the future make every genuine frame of that stream
+    "old" and drop it.  Here a frame moves no timestamp unless its signature verifies.
+    """
+
+    def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:
+        signing = self.signing
+        digest = hashlib.sha256(bytes(signing.secret_key) + bytes(msgbuf[:-6])).digest()[:6]
+        if not hmac.compare_digest(digest, bytes(msgbuf[-6:])):
+            return False
+        low, high = self.mav_sign_unpacker.unpack(msgbuf[-12:-6])
+        timestamp = low + (high << 32)
+        stream = (msgbuf[-13], srcSystem, srcComponent)
+        last = signing.stream_timestamps.get(stream)
+        if last is not None and timestamp <= last:
+            return False  # a replay
+        if last is None and timestamp + 6_000_000 < signing.timestamp:
+            return False  # a new stream more than a minute behind us
+        signing.stream_timestamps[stream] = timestamp
+        signing.timestamp = max(signing.timestamp, timestamp)
+        return True
 
 
 @dataclass(frozen=True)
@@ -46,7 +95,9 @@ class Message:
     sysid: int
     compid: int
     fields: dict[str, Any] = field(default_factory=dict)
-    signed: bool = False
+    signed: bool = False  # carried a signature that verified with the link's key
+    carried_signature: bool = False  # carried one at all (valid or not)
+    peer: tuple[str, int] | None = None  # the UDP address it came from
 
     def __getitem__(self, key: str) -> Any:
         return self.fields[key]
@@ -98,14 +149,21 @@ class MavlinkEndpoint:
     local_port
         UDP port to bind (``0`` for an ephemeral port).
     remote
-        ``(host, port)`` to send to.  ``None`` replies to the last peer heard from (as a
-        ground station listening on 14550 does); nothing is sent before a peer is heard.
+        ``(host, port)`` to send to.  ``None`` replies to the first peer heard from (as a
+        ground station listening on 14550 does); nothing is sent before a peer is known.
     sysid, compid
         Our system and component id, stamped on every frame.
     signing_key
         32-byte MAVLink 2 signing key, or ``None`` for an unsigned link.
     local_host
         Address to bind; ``127.0.0.1`` keeps simulator links off the network.
+    accept_unsigned
+        With a key: which message ids are delivered unsigned (or badly signed); ``None``
+        delivers every frame, flagged ``signed=False`` when it did not verify.
+    learn_remote
+        With ``remote=None``: take the first sender as the remote.  ``False`` leaves that to
+        the caller (the ground service sets it from the vehicle's heartbeats, so a stray
+        datagram cannot capture the link).
     """
 
     def __init__(
@@ -117,34 +175,52 @@ class MavlinkEndpoint:
         compid: int,
         signing_key: bytes | None = None,
         local_host: str = "127.0.0.1",
+        accept_unsigned: Callable[[int], bool] | None = None,
+        learn_remote: bool = True,
     ) -> None:
+        if not (1 <= sysid <= 255 and 0 <= compid <= 255):
+            raise ValueError(f"MAVLink system id must be 1..255 and component id 0..255, got "
+                             f"{sysid}, {compid}")  # fmt: skip
+        for port in (local_port, *(() if remote is None else (remote[1],))):
+            if not 0 <= port <= 65535:
+                raise ValueError(f"UDP port {port} is outside 0..65535")
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self._sock.bind((local_host, local_port))
-        except OSError:
+        except OSError as error:
             self._sock.close()
-            raise
+            raise OSError(error.errno, f"cannot bind udp {local_host}:{local_port}: "
+                          f"{error.strerror}") from error  # fmt: skip
         self._sock.setblocking(False)
         self.remote = remote
-        self._mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self.learn_remote = learn_remote
+        self._mav = _MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self._mav.robust_parsing = True
         self.signing = signing_key is not None
         if signing_key is not None:
-            self._setup_signing(signing_key)
+            self._setup_signing(signing_key, accept_unsigned)
         self.sent = 0
         self.received = 0
         self.bad_frames = 0
         self._unread: list[Message] = []
+        self._warned_signatures = False
 
-    def _setup_signing(self, key: bytes) -> None:
+    def _setup_signing(self, key: bytes, accept: Callable[[int], bool] | None) -> None:
         if len(key) != 32:
             raise ValueError(f"MAVLink signing key must be 32 bytes, got {len(key)}")
         signing = self._mav.signing
         signing.secret_key = key
         signing.sign_outgoing = True
         signing.timestamp = int((time.time() - MAVLINK_EPOCH_UNIX_S) * 100_000)
-        # Deliver unsigned frames flagged ``signed=False``; the application decides.
-        signing.allow_unsigned_callback = lambda _mav, _msg_id: True
+        if accept is None:  # deliver every frame, flagged ``signed=False``: the caller decides
+            signing.allow_unsigned_callback = lambda _mav, _msg_id: True
+        else:
+            signing.allow_unsigned_callback = lambda _mav, msg_id: accept(msg_id)
+
+    @property
+    def rejected_unsigned(self) -> int:
+        """Frames dropped for a missing or bad signature (with ``accept_unsigned``)."""
+        return int(self._mav.signing.reject_count)
 
     @property
     def local_port(self) -> int:
@@ -156,6 +232,8 @@ class MavlinkEndpoint:
     def encode(self, name: str, **fields: Any) -> bytes:
         """One packed frame for message ``name`` (e.g. ``"HEARTBEAT"``) with ``fields``."""
         cls = _CLASSES[name]
+        if name in EXTENDED_CLASSES:
+            cls = EXTENDED_CLASSES[name]
         return bytes(cls(**_to_wire(cls, fields)).pack(self._mav))
 
     def send(self, name: str, **fields: Any) -> None:
@@ -194,11 +272,11 @@ class MavlinkEndpoint:
                 return messages
             except OSError:  # ICMP port unreachable from an earlier sendto
                 continue
-            if self.remote is None:
+            if self.remote is None and self.learn_remote:
                 self.remote = peer
-            messages.extend(self.decode(data))
+            messages.extend(self.decode(data, peer))
 
-    def decode(self, data: bytes) -> list[Message]:
+    def decode(self, data: bytes, peer: tuple[str, int] | None = None) -> list[Message]:
         """Parse one datagram; malformed frames are counted and skipped, never raised."""
         self._forget_partial_frame()
         try:
@@ -207,6 +285,7 @@ class MavlinkEndpoint:
             log.debug("unparseable datagram (%d bytes): %s", len(data), error)
             self.bad_frames += 1
             return []
+        self._warn_about_signatures(parsed)
         out: list[Message] = []
         for raw in parsed:
             if raw.get_type() == "BAD_DATA" or raw.get_type().startswith("UNKNOWN"):
@@ -214,6 +293,7 @@ class MavlinkEndpoint:
                 continue
             fields = raw.to_dict()
             fields.pop("mavpackettype", None)
+            fields.update(extension_fields(raw))
             out.append(
                 Message(
                     name=raw.get_type(),
@@ -222,10 +302,35 @@ class MavlinkEndpoint:
                     compid=int(raw.get_srcComponent()),
                     fields=fields,
                     signed=bool(getattr(raw, "_signed", False)),
+                    carried_signature=bool(raw._header.incompat_flags & _SIGNED_FLAG),
+                    peer=peer,
                 )
             )
         self.received += len(out)
         return out
+
+    def _warn_about_signatures(self, parsed: list[Any]) -> None:
+        """Once per link: the peer signs but we have no key, or its signatures do not verify."""
+        if self._warned_signatures:
+            return
+        signing = self._mav.signing
+        if self.signing and signing.badsig_count:
+            log.warning(
+                "udp :%d: frames carry signatures that do not verify with this link's signing "
+                "key (a wrong key?)",
+                self.local_port,
+            )
+            self._warned_signatures = True
+        elif not self.signing and any(
+            raw.get_type() != "BAD_DATA" and raw._header.incompat_flags & _SIGNED_FLAG
+            for raw in parsed
+        ):
+            log.warning(
+                "udp :%d: the peer signs its frames but this link has no signing key; its "
+                "commands and parameter writes will be refused",
+                self.local_port,
+            )
+            self._warned_signatures = True
 
     def _forget_partial_frame(self) -> None:
         # A UDP datagram carries whole frames.  pymavlink's parser is a byte stream and
@@ -247,13 +352,30 @@ class MavlinkEndpoint:
         self.close()
 
 
-def open_endpoint(url: str, *, sysid: int, compid: int) -> MavlinkEndpoint:
-    """An endpoint for ``udpin:HOST:PORT`` or ``udpout:HOST:PORT``."""
+def open_endpoint(
+    url: str, *, sysid: int, compid: int, signing_key: bytes | None = None
+) -> MavlinkEndpoint:
+    """An endpoint for ``udpin:HOST:PORT`` or ``udpout:HOST:PORT``.
+
+    A ``udpin`` endpoint learns no remote by itself: the ground service sets it from the
+    vehicle's heartbeats.  With ``signing_key`` it signs everything it sends and delivers only
+    frames whose signature verifies, and what PX4 itself accepts unsigned.
+    """
     scheme, _, address = url.partition(":")
     host, _, port_text = address.rpartition(":")
     if scheme not in ("udpin", "udpout") or not host or not port_text.isdigit():
         raise ValueError(f"MAVLink URL {url!r}: expected udpin:HOST:PORT or udpout:HOST:PORT")
-    port = int(port_text)
+    port, lowest = int(port_text), 0 if scheme == "udpin" else 1  # udpin port 0: ephemeral
+    if not lowest <= port <= 65535:
+        raise ValueError(f"MAVLink URL {url!r}: port {port} is outside {lowest}..65535")
+    signing: dict[str, Any] = {
+        "signing_key": signing_key,
+        "accept_unsigned": None if signing_key is None else px4_accepts_unsigned,
+    }
     if scheme == "udpin":
-        return MavlinkEndpoint(port, None, sysid=sysid, compid=compid, local_host=host)
-    return MavlinkEndpoint(0, (host, port), sysid=sysid, compid=compid, local_host="0.0.0.0")
+        return MavlinkEndpoint(
+            port, None, sysid=sysid, compid=compid, local_host=host, learn_remote=False, **signing
+        )
+    return MavlinkEndpoint(
+        0, (host, port), sysid=sysid, compid=compid, local_host="0.0.0.0", **signing
+    )

@@ -17,11 +17,18 @@ import numpy as np
 import shapely
 
 from prreach_gcs.engine.hazard import Bounds, GridMap
+from prreach_gcs.inputs import (
+    MAX_MAP_FILE_BYTES,
+    FileTooLargeError,
+    check_file_size,
+    read_limited,
+)
 from prreach_gcs.maps.errors import MapDataError
 
 __all__ = [
     "aggregate_to_grid",
     "cell_boxes",
+    "check_lambda",
     "coverage_fraction",
     "grid_shape",
     "load_grid_csv",
@@ -33,7 +40,9 @@ def load_grid_csv(path: str | Path, extent: Bounds) -> GridMap:
     """A grid map from a CSV of numbers, first row = lowest ``y`` (``origin='lower'``)."""
     source = str(path)
     try:
-        rows = Path(source).read_text(encoding="utf-8").splitlines()
+        rows = read_limited(source, MAX_MAP_FILE_BYTES).decode("utf-8").splitlines()
+    except (FileTooLargeError, UnicodeDecodeError) as error:
+        raise MapDataError(f"{source}: {error}") from None
     except OSError as error:
         raise MapDataError(f"{source}: cannot read the file ({error.strerror})") from error
     values = [_csv_row(source, number, line) for number, line in enumerate(rows, 1) if line.strip()]
@@ -61,6 +70,7 @@ def load_grid_npy(path: str | Path, extent: Bounds) -> GridMap:
     """A grid map from a 2-D ``.npy`` array (``values[iy, ix]``, rows from low ``y``)."""
     source = str(path)
     try:
+        check_file_size(source, MAX_MAP_FILE_BYTES)
         values = np.load(source, allow_pickle=False)
     except (OSError, ValueError) as error:
         raise MapDataError(f"{source}: not a readable .npy array ({error})") from error
@@ -72,9 +82,23 @@ def load_grid_npy(path: str | Path, extent: Bounds) -> GridMap:
 
 
 def _grid(source: str, extent: Bounds, values: np.ndarray) -> GridMap:
-    if not np.all(np.isfinite(values)) or np.any(values < 0.0):
-        raise MapDataError(f"{source}: values must be finite and non-negative")
-    return GridMap(extent, values)
+    return GridMap(extent, check_lambda(source, values))
+
+
+def check_lambda(source: str, values: np.ndarray) -> np.ndarray:
+    """``values`` if every one is a probability; else an error naming the first bad cell.
+
+    ``lambda`` is the probability of the outcome given a crash there, so it lies in [0, 1]; a
+    negative value would lower a route's risk and a huge one overflow it to infinity.
+    """
+    bad = np.argwhere(~(np.isfinite(values) & (values >= 0.0) & (values <= 1.0)))
+    if bad.size:
+        index = tuple(int(i) for i in bad[0])
+        raise MapDataError(
+            f"{source}: values must be finite and non-negative, at most 1 (lambda is a "
+            f"probability); cell {list(index)} is {values[index]!r}"
+        )
+    return values
 
 
 def grid_shape(extent: Bounds, cell_m: float) -> tuple[int, int]:

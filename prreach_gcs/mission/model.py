@@ -17,8 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from prreach_gcs.geodesy import LocalFrame
+from prreach_gcs.inputs import MAX_MISSION_FILE_BYTES, FileTooLargeError, read_limited
 from prreach_gcs.link.ids import AMSL_FRAMES, HOME_RELATIVE_FRAMES, Command, Frame
 from prreach_gcs.mission.errors import MissionError, MissionFormatError
+from prreach_gcs.mission.limits import MAX_ITEMS, check_speed
 
 __all__ = [
     "DEFAULT_CRUISE_SPEED_M_S",
@@ -88,8 +90,9 @@ class Mission:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "items", tuple(self.items))
-        if not (math.isfinite(self.cruise_speed_m_s) and self.cruise_speed_m_s > 0):
-            raise MissionError(f"cruise speed must be positive, got {self.cruise_speed_m_s} m/s")
+        check_speed(self.cruise_speed_m_s)
+        if len(self.items) > MAX_ITEMS:
+            raise MissionError(f"{len(self.items)} items is over the limit of {MAX_ITEMS}")
 
     def local_frame(self) -> LocalFrame:
         """The NED frame at home that legs and the engine use."""
@@ -164,9 +167,13 @@ def check_coordinates(
 def read_text(path: Path) -> str:
     """A mission file's text; non-UTF-8 content is a format error naming the file."""
     try:
-        return path.read_text(encoding="utf-8")
+        return read_limited(path, MAX_MISSION_FILE_BYTES).decode("utf-8")
     except UnicodeDecodeError as error:
         raise MissionFormatError(str(path), f"not UTF-8 text ({error.reason})") from error
+    except FileTooLargeError:
+        raise MissionFormatError(
+            str(path), f"over the size limit of {MAX_MISSION_FILE_BYTES / 2**20:g} MiB"
+        ) from None
 
 
 def _nan_to_none(value: float) -> float | None:

@@ -24,6 +24,7 @@ latency, well under a second), otherwise with the nominal gains.  Both figures a
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -42,9 +43,10 @@ from prreach_gcs.engine.dynamics import (
 )
 from prreach_gcs.engine.errors import EngineError
 from prreach_gcs.engine.evaluation import Claim
-from prreach_gcs.engine.hazard import HazardMap
+from prreach_gcs.engine.hazard import Bounds, HazardMap, OffMapDensity
 from prreach_gcs.engine.pipeline import FitSettings, PrrCase, PrrResult
 from prreach_gcs.engine.reach import (
+    MAX_HORIZON,
     Conops,
     Footprints,
     ReachOperators,
@@ -53,6 +55,7 @@ from prreach_gcs.engine.reach import (
     reach_operators,
 )
 from prreach_gcs.engine.risk import (
+    leaves_bounds,
     polygon_batch,
     shifted_step_risk,
     total_risk,
@@ -67,16 +70,38 @@ from prreach_gcs.service.windows import Window, mission_windows
 
 __all__ = [
     "HAZARD_CAUSES",
+    "OFF_MAP_REASON",
     "AssessmentConfig",
     "CauseCase",
     "LegRisk",
     "MissionAssessment",
     "OfflineGainSet",
     "assess_mission",
+    "with_off_map_density",
 ]
 
 FIT_RESOLUTION = 120  # samples per side of a window's surrogate fit
 EXPOSURE_CACHE = 16  # gain sets whose exposure a CauseCase keeps
+# The verdict's reason when a footprint reaches where the map has no data: the risk there is
+# unknown, so the mission is rejected (and scored with the map's largest density there).
+OFF_MAP_REASON = "outside the hazard map"
+# Physical limits of the assumptions: a GNSS-denied estimate drifts by hundreds of metres, no
+# multirotor flies in a 25 m/s wind, and T, N bound each window's work.
+MAX_UNCERTAINTY_M = 1000.0
+MAX_WIND_M_S = 25.0
+MAX_LOSS_PER_H = 3600.0
+MAX_PERIOD_STEPS = 1000
+
+
+def check_limit(
+    name: str, value: float, limit: float, unit: str = "", *, allow_zero: bool = False
+) -> None:
+    """Refuse ``value`` outside ``(0, limit]`` (``[0, limit]`` with ``allow_zero``), naming
+    the limit."""
+    above_zero = value >= 0 if allow_zero else value > 0
+    if not (math.isfinite(value) and above_zero and value <= limit):
+        units = f" {unit}" if unit else ""
+        raise BadInputError(f"{name} {value:g}{units} is outside the limits 0..{limit:g}{units}")
 
 
 @dataclass(frozen=True)
@@ -111,6 +136,12 @@ class AssessmentConfig:
             raise BadInputError(f"period_steps and horizon must be >= 1, got {self}")
         if not self.loss_of_control_per_h > 0:
             raise BadInputError(f"loss-of-control rate must be positive, got {self}")
+        check_limit("position uncertainty", self.position_uncertainty_m, MAX_UNCERTAINTY_M, "m")
+        wind_m_s = math.hypot(*self.wind_m_s)
+        check_limit("wind speed", wind_m_s, MAX_WIND_M_S, "m/s", allow_zero=True)
+        check_limit("loss-of-control rate", self.loss_of_control_per_h, MAX_LOSS_PER_H, "/h")
+        check_limit("risk steps per window T", self.horizon, MAX_HORIZON)
+        check_limit("model steps per risk step N", self.period_steps, MAX_PERIOD_STEPS)
 
     @property
     def risk_period_s(self) -> float:
@@ -172,6 +203,8 @@ class MissionAssessment:
     gain_sets: list[OfflineGainSet] = field(default_factory=list)
     # For plots: footprint polygons (world x, y) mid-window and at each window's end, per cause.
     reach_polygons: dict[Cause, list[np.ndarray]] = field(default_factory=dict, repr=False)
+    reason: str | None = None  # why the verdict is reject whatever the risk, if it is
+    off_map_density: dict[str, float] = field(default_factory=dict)
     # For contributors: the mission's windows and, per cause and outcome, each window's exact
     # step values p_k with the scored gains; the frame the legs are in.
     mission_windows: list[Window] = field(default_factory=list, repr=False)
@@ -207,7 +240,9 @@ class MissionAssessment:
 
     @property
     def verdict(self) -> Verdict:
-        return Verdict.ACCEPT if self.risk <= self.config.threshold else Verdict.REJECT
+        if self.reason is not None or not self.risk <= self.config.threshold:
+            return Verdict.REJECT
+        return Verdict.ACCEPT
 
     def gain_set(self, cause: Cause, outcome: str | None = None) -> OfflineGainSet | None:
         outcome = outcome or self.config.primary_outcome
@@ -234,6 +269,7 @@ class MissionAssessment:
             "mission_sha256": self.mission_sha256,
             "map": self.map_name,
             "verdict": self.verdict.value,
+            "reason": self.reason,
             "risk": self.risk,
             "success_probability": 1.0 - self.risk,
             "threshold": config.threshold,
@@ -249,6 +285,7 @@ class MissionAssessment:
                 "step_crash_probability": config.step_crash_probability,
                 "wind_m_s": list(config.wind_m_s),
                 "primary_outcome": config.primary_outcome,
+                "off_map_density": self.off_map_density,
                 "baseline_gains": "nominal LQR (engine.dynamics.lqr_gain, LQR_Q / LQR_R)",
             },
             "causes": {
@@ -313,9 +350,11 @@ def assess_mission(
     legs = list(mission_legs(mission, frame))
     if not legs:
         raise BadInputError("the mission has no leg to assess (no item moves the vehicle)")
+    maps = with_off_map_density(maps)
     nominal = discrete_model(Cause.NONE)
     K_nom = lqr_gain(nominal)
     cases = {cause: CauseCase(cause, legs, config) for cause in config.causes}
+    off_map = any(case.leaves(K_nom, m.bounds) for case in cases.values() for m in maps.values())
     leg_risks: dict[str, dict[Cause, dict[str, np.ndarray]]] = {"nominal": {}}
     gain_sets = []
     polygons: dict[Cause, list[np.ndarray]] = {}
@@ -346,10 +385,17 @@ def assess_mission(
         leg_risks=leg_risks,
         gain_sets=gain_sets,
         reach_polygons=polygons,
+        reason=OFF_MAP_REASON if off_map else None,
+        off_map_density={o: m.outside_value for o, m in maps.items()},
         mission_windows=next(iter(cases.values())).windows if cases else [],
         exposure=scored,
         frame=frame,
     )
+
+
+def with_off_map_density(maps: Mapping[str, HazardMap]) -> dict[str, OffMapDensity]:
+    """Each map with the area beyond its data scored at its largest density (not zero)."""
+    return {o: m if isinstance(m, OffMapDensity) else OffMapDensity(m) for o, m in maps.items()}
 
 
 class CauseCase:
@@ -422,6 +468,10 @@ class CauseCase:
             for i, row in zip(indices, risks, strict=True):
                 out[i] = row
         return out
+
+    def leaves(self, K: np.ndarray, bounds: Bounds) -> bool:
+        """True when a footprint of any window reaches outside ``bounds``."""
+        return any(leaves_bounds(self.footprints(K, w), bounds) for w in self.windows)
 
     def polygons(self, K: np.ndarray) -> list[np.ndarray]:
         """Footprint vertices halfway through and at the end of every window."""

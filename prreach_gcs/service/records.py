@@ -5,12 +5,22 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from prreach_gcs.service.assessment import MissionAssessment, OfflineGainSet
+import numpy as np
+
+from prreach_gcs import __version__
+from prreach_gcs.engine.dynamics import Cause
+from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, OfflineGainSet
 from prreach_gcs.service.geometry import Artifacts
 from prreach_gcs.store import Assessment, GainOrigin, GainSet, MissionRecord, RiskRow, Store
 from prreach_gcs.store.submissions import complete_assessment, save_artifacts
 
-__all__ = ["StoredAssessment", "complete_submission", "save_artifacts_of", "save_assessment"]
+__all__ = [
+    "StoredAssessment",
+    "complete_submission",
+    "save_artifacts_of",
+    "save_assessment",
+    "stored_offline_sets",
+]
 
 
 @dataclass(frozen=True)
@@ -100,3 +110,35 @@ def _save_gain_set(
             "window": gain_set.window,
         },
     )
+
+
+def stored_offline_sets(
+    store: Store, mission_id: int, config: AssessmentConfig, map_name: str
+) -> dict[Cause, np.ndarray]:
+    """The verified PRR-offline sets of the latest stored assessment of the mission, if it
+    was made by this engine version on this map with the same assumptions; else none.
+
+    What a restarted service flies for a hazard while it assesses the mission again.
+    """
+    record = store.latest_assessment(mission_id)
+    if record is None:
+        return {}
+    result = record.result
+    assumptions = result.get("assumptions", {})
+    wanted = {
+        "risk_period_steps_N": config.period_steps,
+        "window_horizon_T": config.horizon,
+        "position_uncertainty_m": config.position_uncertainty_m,
+        "loss_of_control_per_h": config.loss_of_control_per_h,
+        "wind_m_s": list(config.wind_m_s),
+        "primary_outcome": config.primary_outcome,
+    }
+    if (result.get("map"), result.get("engine_version")) != (map_name, __version__) or any(
+        assumptions.get(key) != value for key, value in wanted.items()
+    ):
+        return {}
+    return {
+        Cause(g.cause): np.array(g.matrix, dtype=float)
+        for g in store.gain_sets(assessment_id=record.id)
+        if g.outcome == config.primary_outcome and g.details.get("verified")
+    }

@@ -19,6 +19,7 @@ module needs no MAVLink.
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections.abc import Callable, Iterator, Mapping
@@ -42,6 +43,8 @@ from prreach_gcs.store import EventKind, GainOrigin, Store
 from prreach_gcs.store.models import utc_now
 
 __all__ = ["HazardResponder", "ResponseOutcome", "UploadResult", "VehicleState"]
+
+log = logging.getLogger(__name__)
 
 # Share of the time left before the deadline that the solver may spend (its anytime budget);
 # the rest covers handing the result back and the exact check of the last iterate.
@@ -127,6 +130,7 @@ class HazardResponder:
         self.contingencies = contingencies
         # What the vehicle flies: its own LQR until a set of ours is verified on it.
         self.active_K: np.ndarray = planner.K_nom
+        self._verified_K: np.ndarray | None = None  # verified on it by the current response
         # Uploads from the response thread and from late solves must never interleave: two
         # matrices staged at once could be committed as one.
         self._upload_lock = threading.Lock()
@@ -146,6 +150,7 @@ class HazardResponder:
         with self._lock:
             self._generation += 1
             generation = self._generation
+            self._verified_K = None  # each response confirms its own set on the vehicle
         self._event(EventKind.HAZARD_DETECTED, detected_s, at_s=detected_s, cause=cause.value,
                     signal=change.signal, **change.details)  # fmt: skip
         future = self.executor.submit(self._solve, cause, state, detected_s)
@@ -203,6 +208,11 @@ class HazardResponder:
         outcome: ResponseOutcome,
         generation: int | None = None,
     ) -> ResponseOutcome:
+        if self._verified_K is not None and np.array_equal(solved.K, self._verified_K):
+            # e.g. the online set is the fallback just verified: uploading it again changes
+            # nothing on the vehicle and costs a gain id and ~100 round trips
+            log.info("online %s set equals the one flown: not uploaded again", solved.cause.value)
+            return outcome
         return self._upload(
             solved.K, GainOrigin.ONLINE, solved.cause, detected_s, outcome, EventKind.UPLOADED,
             details={"solve_time_s": solved.solution.solve_time_s, "claim": solved.claim.value},
@@ -324,7 +334,7 @@ class HazardResponder:
                     message=result.message, **common)  # fmt: skip
         if status is not GainStatus.VERIFIED:
             return status, None
-        self.active_K = K
+        self.active_K = self._verified_K = K
         return status, ResponseOutcome(cause, origin, gain_id, finished_s - detected_s)
 
     def _record_risk_to_go(

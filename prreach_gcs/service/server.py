@@ -1,19 +1,21 @@
 """The ground service: MAVLink links, vehicle discovery, one session per vehicle.
 
-``GroundService(urls, ...)`` opens one endpoint per URL (``udpin:HOST:PORT`` listens and
-answers whoever spoke, as QGroundControl on 14550 does; ``udpout:HOST:PORT`` sends there from
-an ephemeral port), and starts a :class:`~prreach_gcs.service.vehicle.VehicleSession` for every
-autopilot whose HEARTBEAT it hears.  Online solves of every vehicle share one worker pool.
+``GroundService(urls, ...)`` opens one endpoint per URL (``udpin:HOST:PORT`` listens, as
+QGroundControl on 14550 does, and answers the address its vehicle's heartbeats come from;
+``udpout:HOST:PORT`` sends there from an ephemeral port), and starts a
+:class:`~prreach_gcs.service.vehicle.VehicleSession` for the vehicle of each link: the first
+autopilot it hears, or the configured system ids.  Online solves of every vehicle share one
+worker pool.
 """
 
 from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Sequence
+from collections.abc import Collection, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
-from prreach_gcs.link import LinkRouter, open_endpoint
+from prreach_gcs.link import LinkRouter, MavlinkEndpoint, Message, open_endpoint
 from prreach_gcs.link.ids import MavAutopilot, MavType
 from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.service.geometry import PngRenderer
@@ -28,6 +30,7 @@ log = logging.getLogger(__name__)
 
 DEFAULT_URL = "udpin:0.0.0.0:14550"
 AUTOPILOT_COMPONENT = 1
+MAX_VEHICLES_PER_LINK = 8  # sessions (threads, memory) per link are bounded by configuration
 # Interpreter thread switch interval for processes running the service (``sys.setswitchinterval``,
 # set by the commands, which own the process).  A solve in a worker thread holds the GIL for
 # the default 5 ms between switches, and a gain upload is ~100 round trips that each wait for
@@ -36,6 +39,33 @@ SWITCH_INTERVAL_S = 0.0005
 # A session commands only while its lease has this long left: a gain upload (~100 round
 # trips) then finishes before any other replica could take the vehicle.
 COMMAND_MARGIN_S = 1.0
+
+
+def _open_all(
+    urls: Sequence[str], sysid: int, compid: int, keys: Mapping[str, bytes]
+) -> list[tuple[str, MavlinkEndpoint]]:
+    """An endpoint per URL; none stays open if one cannot be opened."""
+    opened: list[tuple[str, MavlinkEndpoint]] = []
+    try:
+        for url in urls:
+            endpoint = open_endpoint(url, sysid=sysid, compid=compid, signing_key=keys.get(url))
+            opened.append((url, endpoint))
+    except (OSError, ValueError):
+        for _, endpoint in opened:
+            endpoint.close()
+        raise
+    return opened
+
+
+def _follow(endpoint: MavlinkEndpoint, heartbeat: Message) -> None:
+    """Answer the address the vehicle's heartbeats come from; move only on a signed one."""
+    if endpoint.learn_remote or heartbeat.peer is None or heartbeat.peer == endpoint.remote:
+        return
+    if endpoint.remote is None or heartbeat.signed:
+        if endpoint.remote is not None:
+            log.info("system %d moved from %s to %s", heartbeat.sysid, endpoint.remote,
+                     heartbeat.peer)  # fmt: skip
+        endpoint.remote = heartbeat.peer
 
 
 class GroundService:
@@ -53,7 +83,18 @@ class GroundService:
         workers: int = 2,
         operator: str | None = None,
         render_png: PngRenderer | None = None,
+        signing_keys: Mapping[str, bytes] | None = None,
+        vehicles: Collection[int] = (),
     ) -> None:
+        self.vehicles = frozenset(vehicles)
+        if len(self.vehicles) > MAX_VEHICLES_PER_LINK or not all(
+            1 <= v <= 255 for v in self.vehicles
+        ):
+            raise ValueError(
+                f"--vehicle: at most {MAX_VEHICLES_PER_LINK} system ids in 1..255, got "
+                f"{sorted(self.vehicles)}"
+            )
+        self._ignored: set[tuple[str, int]] = set()
         self.store, self.map = store, hazard_map
         self.operator = operator  # the organisation its newly heard vehicles are assigned to
         self.render_png = render_png
@@ -61,7 +102,8 @@ class GroundService:
         self.sysid = sysid
         self.solver_pool = ThreadPoolExecutor(workers, thread_name_prefix="prr-solve")
         self.routers = {
-            url: LinkRouter(open_endpoint(url, sysid=sysid, compid=compid)) for url in urls
+            url: LinkRouter(endpoint)
+            for url, endpoint in _open_all(urls, sysid, compid, signing_keys or {})
         }
         self.sessions: dict[str, VehicleSession] = {}
         # Replicas on one database share vehicles: a session commands only under its lease.
@@ -111,8 +153,25 @@ class GroundService:
                     continue
                 if message["type"] == MavType.GCS or message["autopilot"] == MavAutopilot.INVALID:
                     continue
-                self._ensure_session(url, router, message.sysid)
+                if self._is_vehicle(url, message.sysid):
+                    _follow(router.endpoint, message)
+                    self._ensure_session(url, router, message.sysid)
         channel.close()
+
+    def _is_vehicle(self, url: str, sysid: int) -> bool:
+        """A link serves the configured system ids, or else the first autopilot it hears;
+        any other system id (a spoofer's, a stray vehicle's) is ignored, and said so once."""
+        with self._lock:
+            on_link = {s.sysid for key, s in self.sessions.items() if key.startswith(f"{url}#")}
+        if sysid in on_link:
+            return True
+        if (sysid in self.vehicles) if self.vehicles else not on_link:
+            return True
+        if (url, sysid) not in self._ignored:
+            self._ignored.add((url, sysid))  # at most 255 per link
+            log.warning("%s: ignoring system %d (this link serves %s)", url, sysid,
+                        sorted(self.vehicles or on_link))  # fmt: skip
+        return False
 
     def _ensure_session(self, url: str, router: LinkRouter, vehicle_sysid: int) -> None:
         key = f"{url}#{vehicle_sysid}"

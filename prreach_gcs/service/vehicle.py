@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 import itertools
 import logging
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -56,7 +57,7 @@ from prreach_gcs.service.errors import BadInputError
 from prreach_gcs.service.geometry import PngRenderer, assessment_artifacts
 from prreach_gcs.service.hazards import HazardChange, HazardConfig, HazardDetector
 from prreach_gcs.service.online import OnlinePlanner
-from prreach_gcs.service.records import save_artifacts_of, save_assessment
+from prreach_gcs.service.records import save_artifacts_of, save_assessment, stored_offline_sets
 from prreach_gcs.service.response import HazardResponder, VehicleState
 from prreach_gcs.store import EventKind, Store
 
@@ -71,6 +72,7 @@ HAZARD_MESSAGES = (
     "WIND_COV",
     "LOCAL_POSITION_NED",
 )
+MAX_DEADLINE_S = 10.0  # longer, and the vehicle flies the hazard unanswered meanwhile
 
 
 @dataclass(frozen=True)
@@ -88,6 +90,18 @@ class ServiceConfig:
     arm_validity_s: float = 60.0  # how long an authorisation lasts (COMMAND_ACK result_param2)
     # Detection latency is samples / rate: at PX4's default 1-5 Hz three samples take 0.6-3 s.
     hazard_message_rate_hz: float = 50.0
+
+    def __post_init__(self) -> None:
+        for name in ("response_deadline_s", "heartbeat_timeout_s", "mission_poll_s",
+                     "arm_validity_s", "hazard_message_rate_hz"):  # fmt: skip
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value}")
+        if self.response_deadline_s > MAX_DEADLINE_S:
+            raise ValueError(
+                f"response deadline {self.response_deadline_s:g} s is over the limit of "
+                f"{MAX_DEADLINE_S:g} s"
+            )
 
 
 @dataclass
@@ -128,6 +142,7 @@ class VehicleSession:
         self._took_command = threading.Event()  # set by the lease thread, read by telemetry
         self.render_png = render_png  # the plot of each assessment, if given
         self.vehicle_id = store.upsert_vehicle(key, system_id=sysid).id
+        store.close_open_flights(self.vehicle_id)  # left open by a service that was killed
         self.detector = HazardDetector(self.config.hazards, clock=clock)
         self.home: Home | None = None
         self._home_frame: LocalFrame | None = None
@@ -143,10 +158,13 @@ class VehicleSession:
         self.arm_threshold = self.config.assessment.threshold  # an operator may change it
         self.kinematics = _Kinematics()
         self._last_heartbeat_s = -np.inf
-        self._mission_total: int | None = None
+        self._mission_key: tuple[int, int] | None = None
         self._next_poll_s = 0.0
         self._armed = False
         self._stop = threading.Event()
+        self._pending: dict[Cause, HazardChange] = {}  # detected before a responder existed
+        self._pending_lock = threading.Lock()
+        self._mission_synced = False  # a mission download has completed (empty or not)
         self._sync = ThreadPoolExecutor(1, thread_name_prefix=f"sync-{sysid}")
         self._respond = ThreadPoolExecutor(1, thread_name_prefix=f"respond-{sysid}")
         self._report = ThreadPoolExecutor(1, thread_name_prefix=f"report-{sysid}")
@@ -193,9 +211,15 @@ class VehicleSession:
     def _run(self) -> None:
         while not self._stop.is_set():
             for message in self._telemetry.poll(0.1):
-                if message.sysid == self.sysid:
+                if message.sysid == self.sysid and self._from_vehicle(message):
                     self._safely(self._handle, message)
             self._safely(self._tick)
+
+    def _from_vehicle(self, message: Message) -> bool:
+        """Only frames from the vehicle's address count: another sender using its system id
+        (a spoofer on the link's port) must never trigger a response."""
+        remote = self.router.endpoint.remote
+        return message.peer is None or remote is None or message.peer == remote
 
     def _safely(self, action: Callable[..., None], *args: Any) -> None:
         # One bad message or store hiccup must not end the vehicle's telemetry thread.
@@ -234,7 +258,11 @@ class VehicleSession:
 
     def _home_position(self, message: Message, _now_s: float) -> None:
         decoded = home_position(message)
-        home = Home(decoded.latitude_deg, decoded.longitude_deg, decoded.altitude_m)
+        try:
+            home = Home(decoded.latitude_deg, decoded.longitude_deg, decoded.altitude_m)
+        except MissionError as error:  # the vehicle's data, not our bug: one line, no trace
+            log.warning("vehicle %d: HOME_POSITION ignored: %s", self.sysid, error)
+            return
         if home != self.home:
             self.home = home
             # Building the transformers takes tens of ms: once per home, not per hazard.
@@ -248,9 +276,11 @@ class VehicleSession:
         )
 
     def _mission_current(self, message: Message, _now_s: float) -> None:
-        total = int(message["total"])
-        if total != self._mission_total:
-            self._mission_total = total
+        # PX4's mission checksum notices a replaced mission of the same length, armed or not;
+        # the item count is all an autopilot without it offers.
+        key = (int(message["total"]), int(message.get("mission_id", 0)))
+        if key != self._mission_key:
+            self._mission_key = key
             self._schedule_sync()
 
     def _command_long(self, message: Message, _now_s: float) -> None:
@@ -317,6 +347,26 @@ class VehicleSession:
             self._sync.submit(self._safely, self._sync_mission, True)
 
     def _sync_mission(self, force: bool = False) -> None:
+        try:
+            self._download_and_assess(force)
+        finally:
+            self._answer_pending()
+
+    def _answer_pending(self) -> None:
+        """Hazards detected while no responder existed, answered once one does (or once the
+        mission is known to have none)."""
+        with self._pending_lock:
+            if self.responder is None and (self.assessing or not self._mission_synced):
+                return
+            pending, self._pending = list(self._pending.values()), {}
+        for change in pending:
+            self._on_hazard(change)
+
+    def _synced(self, *, assessing: bool = False) -> None:
+        with self._pending_lock:  # one step, so a hazard is never between queue and answer
+            self._mission_synced, self.assessing = True, assessing
+
+    def _download_and_assess(self, force: bool) -> None:
         if self.home is None:
             return
         try:
@@ -327,11 +377,19 @@ class VehicleSession:
             return
         if not items:
             self.mission, self.assessment, self.responder = None, None, None
+            self._synced()
             return
-        mission = mission_from_link_items(items, self.home, cruise_speed_m_s=speed)
+        try:
+            mission = mission_from_link_items(items, self.home, cruise_speed_m_s=speed)
+        except MissionError as error:  # e.g. beyond the mission limits: the vehicle's data
+            self._event(EventKind.FAILED, stage="mission", error=str(error))
+            self._synced()
+            return
         if not force and self.mission is not None and mission.digest() == self.mission.digest():
+            self._synced()
             return
-        self.mission, self.assessing = mission, True
+        self.mission = mission
+        self._synced(assessing=True)
         try:
             self._assess(mission)
         finally:
@@ -341,7 +399,15 @@ class VehicleSession:
         content = format_plan(mission)
         record = self.store.add_mission(content, name=f"vehicle {self.sysid}")
         self.mission_record_id = record.id
+        if self.flight_id is not None:  # armed before the mission was known (a restart)
+            self.store.set_flight_mission(self.flight_id, record.id)
         self._event(EventKind.MISSION_CHANGED, mission_id=record.id, sha256=mission.digest())
+        stored = stored_offline_sets(self.store, record.id, self.config.assessment, self.map.name)
+        if stored:  # assessed before (a restart): answer with those sets while assessing again
+            log.info("vehicle %d: stored %s sets fly until the assessment ends", self.sysid,
+                     ", ".join(c.value for c in stored))  # fmt: skip
+            self._respond_with(mission, stored)
+            self._answer_pending()
         config = self.config.assessment
         try:
             assessment = assess_mission(
@@ -363,15 +429,7 @@ class VehicleSession:
             for g in assessment.gain_sets
             if g.outcome == config.primary_outcome and g.verified
         }
-        self.planner = OnlinePlanner(
-            mission, self.map.maps, self.frame, config=config, offline_sets=verified
-        )
-        # Without a verified offline set the cause's own LQR is the fallback: stable under the
-        # cause's dynamics, though not risk-bounded; the stored assessment says which cause
-        # has a verified set.
-        fallback = {cause: verified.get(cause, K) for cause, K in self.planner.K_lqr.items()}
-        claims = {cause: Claim.MEETS_THRESHOLDS for cause in verified}
-        self.responder = self._responder(self.planner, fallback, claims)
+        self._respond_with(mission, verified)
         self.assessment = assessment
         self._event(
             EventKind.ASSESSED,
@@ -387,6 +445,19 @@ class VehicleSession:
             saved.assessment.id,
             assessment_artifacts(assessment, self.map, self.render_png),
         )
+
+    def _respond_with(self, mission: Mission, verified: dict[Cause, np.ndarray]) -> None:
+        """Answer hazards on ``mission`` with these verified offline sets from now on."""
+        config = self.config.assessment
+        self.planner = OnlinePlanner(
+            mission, self.map.maps, self.frame, config=config, offline_sets=verified
+        )
+        # Without a verified offline set the cause's own LQR is the fallback: stable under the
+        # cause's dynamics, though not risk-bounded; the stored assessment says which cause
+        # has a verified set.
+        fallback = {cause: verified.get(cause, K) for cause, K in self.planner.K_lqr.items()}
+        claims = {cause: Claim.MEETS_THRESHOLDS for cause in verified}
+        self.responder = self._responder(self.planner, fallback, claims)
 
     def _responder(
         self,
@@ -422,6 +493,8 @@ class VehicleSession:
     def _on_hazard(self, change: HazardChange) -> None:
         if not change.detected:
             log.info("vehicle %d: %s cleared (%s)", self.sysid, change.cause, change.signal)
+            with self._pending_lock:
+                self._pending.pop(change.cause, None)
             return
         if not self.may_command():
             log.info("vehicle %d: %s seen; the leaseholder responds", self.sysid, change.cause)
@@ -429,6 +502,14 @@ class VehicleSession:
             return
         responder, planner = self.responder, self.planner
         if responder is None or planner is None:
+            with self._pending_lock:
+                waiting = self.assessing or not self._mission_synced
+                if waiting:  # answered as soon as the mission is assessed (_answer_pending)
+                    self._pending[change.cause] = change
+            if waiting:
+                log.info("vehicle %d: %s queued until its mission is assessed", self.sysid,
+                         change.cause.value)  # fmt: skip
+                return
             self._event(EventKind.HAZARD_DETECTED, cause=change.cause.value, signal=change.signal)
             self._event(EventKind.FAILED, stage="response", error="no assessed mission")
             return

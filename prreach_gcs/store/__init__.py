@@ -20,7 +20,13 @@ from prreach_gcs.store.models import (
     VehicleLease,
     Verdict,
 )
-from prreach_gcs.store.store import NotFoundError, RiskRow, Store, create_store
+from prreach_gcs.store.store import (
+    NotFoundError,
+    RiskRow,
+    Store,
+    StoreUnavailableError,
+    create_store,
+)
 from prreach_gcs.store.submissions import AssessmentArtifacts
 
 __all__ = [
@@ -45,6 +51,7 @@ __all__ = [
     "RiskRow",
     "Role",
     "Store",
+    "StoreUnavailableError",
     "Vehicle",
     "VehicleLease",
     "Verdict",

@@ -16,10 +16,12 @@ from datetime import datetime
 from typing import Any, TypeVar
 
 import numpy as np
-from sqlalchemy import Engine, Select, select
+from sqlalchemy import Engine, Select, func, select
+from sqlalchemy.engine import make_url
+from sqlalchemy.exc import ArgumentError, InterfaceError, NoSuchModuleError, OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
-from prreach_gcs.store.database import DEFAULT_URL, make_engine
+from prreach_gcs.store.database import DEFAULT_URL, database_url, make_engine
 from prreach_gcs.store.migrate import upgrade
 from prreach_gcs.store.models import (
     Assessment,
@@ -40,7 +42,7 @@ from prreach_gcs.store.models import (
     utc_now,
 )
 
-__all__ = ["NotFoundError", "RiskRow", "Store", "create_store"]
+__all__ = ["NotFoundError", "RiskRow", "Store", "StoreUnavailableError", "create_store"]
 
 GAIN_SHAPE = (4, 12)
 Row = TypeVar("Row", bound=Base)
@@ -73,10 +75,29 @@ def create_store(
     ``postgresql+psycopg://user@host:5432/db`` selects PostgreSQL; ``schema`` puts every
     table in that PostgreSQL schema (created if missing).
     """
-    store = Store(make_engine(url or DEFAULT_URL, schema=schema, echo=echo))
-    if create_schema:
-        store.upgrade()
+    url = url or DEFAULT_URL
+    try:
+        store = Store(make_engine(url, schema=schema, echo=echo))
+        if create_schema:
+            store.upgrade()
+    except (ArgumentError, NoSuchModuleError) as error:
+        raise ValueError(f"--db {url!r} is not a database URL or SQLite file path") from error
+    except (OperationalError, InterfaceError) as error:
+        reason = str(error.orig or error).strip().splitlines()[0]
+        raise StoreUnavailableError(f"cannot open the database {_shown(url)}: {reason}") from error
     return store
+
+
+def _shown(url: str) -> str:
+    """``url`` with any password masked, for messages."""
+    try:
+        return make_url(database_url(url)).render_as_string(hide_password=True)
+    except ArgumentError:
+        return url
+
+
+class StoreUnavailableError(ConnectionError):
+    """The database cannot be reached or opened (server down, bad credentials, bad file)."""
 
 
 class Store:
@@ -302,6 +323,36 @@ class Store:
         with self.session() as session:
             flight = self._get_in(session, Flight, flight_id)
             flight.ended_at = ended_at or utc_now()
+            session.flush()
+            return flight
+
+    def close_open_flights(self, vehicle_id: int) -> list[Flight]:
+        """End the vehicle's flights left open by a service that died (kill -9, power cut).
+
+        Each ends at the vehicle's last event since the flight started (the last moment the
+        service knew of it), or at its start when there is none.
+        """
+        with self.session() as session:
+            flights = session.scalars(
+                select(Flight).where(Flight.vehicle_id == vehicle_id, Flight.ended_at.is_(None))
+            ).all()
+            for flight in flights:
+                last = session.scalar(
+                    select(func.max(Event.wall_time)).where(
+                        Event.vehicle_id == vehicle_id, Event.wall_time >= flight.started_at
+                    )
+                )
+                flight.ended_at = last or flight.started_at
+            session.flush()
+            return list(flights)
+
+    def set_flight_mission(self, flight_id: int, mission_id: int) -> Flight:
+        """Attach the mission to a flight that started without one (armed before the mission
+        was synced, e.g. after a restart); a flight's known mission is never rewritten."""
+        with self.session() as session:
+            flight = self._get_in(session, Flight, flight_id)
+            if flight.mission_id is None:
+                flight.mission_id = mission_id
             session.flush()
             return flight
 

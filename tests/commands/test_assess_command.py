@@ -81,6 +81,28 @@ def test_map_without_a_frame_is_refused(capsys, monkeypatch):
     assert err.startswith("prreach-gcs assess: error: ") and "geographic frame" in err
 
 
+def test_mission_off_the_map_is_rejected_and_says_why(tmp_path, capsys):
+    nyc = tmp_path / "nyc.waypoints"  # the same hop in Manhattan, far off the Philadelphia map
+    nyc.write_text(SAFE.read_text().replace("39.95", "40.75").replace("-75.149", "-73.985"))
+    out = tmp_path / "nyc.json"
+    assert main(["assess", str(nyc), "--no-gains", "--json", str(out), *FAST]) == 1
+    assert json.loads(out.read_text())["reason"] == "outside the hazard map"
+    assert "REJECT (outside the hazard map)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("extra", "pattern"),
+    [
+        (["--wind", "1e6", "0"], "wind speed 1e+06 m/s is outside the limits 0..25 m/s"),
+        (["--position-uncertainty", "5000"], "position uncertainty 5000 m is outside"),
+    ],
+)
+def test_assumptions_beyond_limits_are_one_line_errors(capsys, extra, pattern):
+    assert main(["assess", str(SAFE), "--no-gains", *FAST, *extra]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.count("\n") == 1 and pattern in captured.err
+
+
 def test_suggest_writes_a_lower_risk_plan_and_prints_before_and_after(tmp_path, capsys):
     out = tmp_path / "suggested.plan"
     short_hop = ROOT / "missions" / "center_city_east_short_hop.plan"

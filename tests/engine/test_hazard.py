@@ -88,3 +88,42 @@ def test_content_hash_tracks_values():
     b = GridMap((0, 1, 0, 1), np.ones((2, 2)) * 2)
     assert a.content_hash() != b.content_hash()
     assert a.content_hash() == GridMap((0, 1, 0, 1), np.ones((2, 2))).content_hash()
+
+
+def test_off_map_area_is_scored_with_the_stated_density():
+    from prreach_gcs.engine.hazard import OffMapDensity
+
+    grid = GridMap((0, 2, 0, 2), np.array([[0.1, 0.3], [0.2, 0.4]]))
+    extended = OffMapDensity(grid)
+    assert extended.outside_value == pytest.approx(0.4)  # the map's largest value
+    half_out = np.array([[[1.0, 0.0], [3.0, 0.0], [3.0, 1.0], [1.0, 1.0]]])  # CCW, 1 m2 outside
+    inside = grid.integrate_polygons(half_out)[0]
+    assert extended.integrate_polygons(half_out)[0] == pytest.approx(inside + 0.4 * 1.0)
+    assert extended.integrate_polygon(half_out[0]) == pytest.approx(inside + 0.4)
+    assert np.allclose(extended.value_at(np.array([[0.5, 0.5], [5.0, 5.0]])), [0.1, 0.4])
+
+
+def test_off_map_gradient_matches_finite_differences_across_the_edge():
+    from prreach_gcs.engine.hazard import OffMapDensity
+
+    extended = OffMapDensity(GridMap((0, 2, 0, 2), np.array([[0.1, 0.3], [0.2, 0.4]])), 0.9)
+    square = np.array([[[1.3, 0.2], [2.7, 0.4], [2.6, 1.7], [1.2, 1.5]]])  # CCW, half off
+    gradient = extended.polygon_integral_gradient
+    assert gradient is not None
+    analytic = gradient(square)
+    numeric = np.zeros_like(square)
+    h = 1e-6
+    for index in np.ndindex(square.shape):
+        step = np.zeros_like(square)
+        step[index] = h
+        up, down = (
+            extended.integrate_polygons(square + step),
+            extended.integrate_polygons(square - step),
+        )
+        numeric[index] = (up[0] - down[0]) / (2 * h)
+    assert np.allclose(analytic, numeric, atol=1e-5)
+    inside = np.array([[[0.3, 0.2], [1.7, 0.4], [1.6, 1.7], [0.2, 1.5]]])
+    assert extended.integrate_polygons(inside)[0] == extended.inner.integrate_polygons(inside)[0]
+    assert np.array_equal(gradient(inside), extended.inner.polygon_integral_gradient(inside))
+    polygons_only = OffMapDensity(PolygonMap([shapely.box(0, 0, 1, 1)], [1.0]))
+    assert polygons_only.polygon_integral_gradient is None  # no exact gradient to give
