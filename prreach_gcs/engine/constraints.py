@@ -21,7 +21,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.linalg import eig
 
-from prreach_gcs.engine.dynamics import LinearModel
+from prreach_gcs.engine.dynamics import LinearModel, is_stable
 from prreach_gcs.engine.errors import ArgumentError, GeometryError
 from prreach_gcs.engine.evaluation import ROUNDING, in_domain
 from prreach_gcs.engine.polygon import DifferentiableIntegrand
@@ -335,11 +335,13 @@ class Margins:
         return max(0.0, -float(np.min(self.risk(theta))), -self.stable(theta)[0])
 
     def admissible(self, theta: np.ndarray) -> bool:
-        """Stable and inside the integrand's domain: an iterate that may be handed back."""
-        return self.stability.radius(theta) < 1.0 and self.risks.in_domain(theta)
+        """Stable (within ``rho_max``) and inside the integrand's domain: an iterate that may
+        be handed back."""
+        stable = is_stable(self.stability.radius(theta), self.rho_max)
+        return stable and self.risks.in_domain(theta)
 
     def feasible(self, theta: np.ndarray) -> bool:
-        """What the result will be judged by: every threshold met, Schur-stable."""
+        """What the result will be judged by: every threshold met, stable."""
         p = self.risks.values(theta)[self.active]
         risks_hold = np.all(p <= self.thresholds[self.active] + self.tolerance)
         return bool(risks_hold and self.admissible(theta))

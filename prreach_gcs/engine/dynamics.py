@@ -30,6 +30,7 @@ from prreach_gcs.engine.errors import ArgumentError, check_matrix
 from prreach_gcs.engine.zonotope import Zonotope
 
 __all__ = [
+    "DEFAULT_DECAY_RATE_PER_S",
     "LQR_Q",
     "LQR_R",
     "N_DISTURBANCES",
@@ -43,11 +44,16 @@ __all__ = [
     "WindModel",
     "continuous_model",
     "discrete_model",
+    "is_stable",
     "lqr_gain",
+    "radius_bound",
     "spectral_radius",
 ]
 
 N_STATES = 12
+# Required closed-loop decay (1/s), see radius_bound: Schur stability with a margin, so a loop
+# on the boundary is not "stable" by rounding.
+DEFAULT_DECAY_RATE_PER_S = 0.1
 N_INPUTS = 4
 N_DISTURBANCES = 6
 STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
@@ -170,6 +176,23 @@ def lqr_gain(
 def spectral_radius(matrix: np.ndarray) -> float:
     """Largest eigenvalue modulus; a discrete closed loop is Schur-stable iff this is < 1."""
     return float(np.max(np.abs(np.linalg.eigvals(matrix))))
+
+
+def radius_bound(model: LinearModel, decay_rate_per_s: float) -> float:
+    """The largest spectral radius a closed loop of ``model`` may have to count as stable:
+    ``exp(-rate * dt)``, every mode shrinking at least ``decay_rate_per_s`` (1/s).
+
+    The one definition of "stable": what the optimiser enforces and what every result states.
+    """
+    if model.dt is None:
+        raise ArgumentError("a stability bound needs a discrete model; call discrete_model()")
+    return float(np.exp(-decay_rate_per_s * model.dt))
+
+
+def is_stable(radius: float, bound: float) -> bool:
+    """Whether a closed loop of spectral ``radius`` is stable under :func:`radius_bound`'s
+    ``bound`` (at most it: the optimiser's constraint, met with equality at its boundary)."""
+    return bool(radius <= bound)
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,9 @@ exact map), and the check of a candidate gain set against them.
 A gain set carries one of three claims (:class:`Claim`), always about the exact map:
 
 * ``meets_thresholds``: every step's exact risk is at or below its threshold and the closed
-  loop is Schur-stable (the paper's guarantee, made on the map as given);
+  loop is stable (spectral radius within
+  :func:`~prreach_gcs.engine.dynamics.radius_bound`, the decay margin the optimiser
+  enforces; the paper's guarantee, made on the map as given);
 * ``improves_on_current``: the thresholds cannot be met, but the exact risk over the rest of
   the window is no higher than with the gains flying now, and the loop is stable;
 * ``none``: neither; such a set is never flown.
@@ -29,7 +31,13 @@ from typing import Any
 
 import numpy as np
 
-from prreach_gcs.engine.dynamics import N_INPUTS, N_STATES, LinearModel, spectral_radius
+from prreach_gcs.engine.dynamics import (
+    N_INPUTS,
+    N_STATES,
+    LinearModel,
+    is_stable,
+    spectral_radius,
+)
 from prreach_gcs.engine.errors import check_matrix
 from prreach_gcs.engine.hazard import Bounds, HazardMap
 from prreach_gcs.engine.polygon import PolygonIntegrand
@@ -210,6 +218,8 @@ class GainCheck:
     worst_step: int  # index of the step with the smallest exact margin
     worst_excess: float  # max_k (p_k - r_k), exact; <= tolerance when the thresholds hold
     tolerance: float
+    stable: bool  # spectral radius within its bound (radius_bound)
+    radius_bound: float
     risk_exact: float  # over the steps judged
     risk_exact_current: float | None  # the same with the gains flying now
 
@@ -222,6 +232,7 @@ def check_gains(
     step_risk_exact: np.ndarray,
     thresholds: np.ndarray,
     radius: float,
+    bound: float,
     *,
     current_step_risk_exact: np.ndarray | None = None,
     first_step: int = 0,
@@ -229,8 +240,10 @@ def check_gains(
     """The claim that exact step risks ``p`` support, judged from ``first_step`` on.
 
     ``meets_thresholds`` when every ``p_k <= r_k`` (to rounding of the thresholds' scale) and
-    the loop is Schur-stable; else ``improves_on_current`` when the total risk is no higher
-    than with the current gains' risks ``current_step_risk_exact``, and stable; else ``none``.
+    the loop is stable (spectral ``radius`` within ``bound``, from
+    :func:`~prreach_gcs.engine.dynamics.radius_bound`); else ``improves_on_current`` when the
+    total risk is no higher than with the current gains' risks ``current_step_risk_exact``,
+    and stable; else ``none``.
     """
     p = np.asarray(step_risk_exact)[first_step:]
     r = np.asarray(thresholds)[first_step:]
@@ -238,7 +251,7 @@ def check_gains(
     tolerance = ROUNDING * scale
     excess = p - r
     worst = int(np.argmax(excess))
-    stable = radius < 1.0
+    stable = is_stable(radius, bound)
     current_risk = None
     claim = Claim.NONE
     if stable and excess[worst] <= tolerance:
@@ -252,6 +265,8 @@ def check_gains(
         worst_step=first_step + worst,
         worst_excess=float(excess[worst]),
         tolerance=tolerance,
+        stable=stable,
+        radius_bound=bound,
         risk_exact=total_risk(p),
         risk_exact_current=current_risk,
     )

@@ -38,18 +38,21 @@ from prreach_gcs.engine.constraints import (
     StepRisks,
     parametrisation,
 )
-from prreach_gcs.engine.dynamics import N_INPUTS, N_STATES, LinearModel
+from prreach_gcs.engine.dynamics import (
+    DEFAULT_DECAY_RATE_PER_S,
+    N_INPUTS,
+    N_STATES,
+    LinearModel,
+    is_stable,
+    radius_bound,
+)
 from prreach_gcs.engine.errors import ArgumentError, InfeasibleError, check_matrix
 from prreach_gcs.engine.evaluation import ROUNDING, GainEvaluation, evaluate_gain, in_domain
 from prreach_gcs.engine.polygon import DifferentiableIntegrand
 from prreach_gcs.engine.reach import Conops
 
-__all__ = ["DEFAULT_DECAY_RATE_PER_S", "Form", "GainSolution", "solve_prr"]
+__all__ = ["Form", "GainSolution", "solve_prr"]
 
-# Required closed-loop decay: every mode of D must shrink at least this fast (1/s), i.e.
-# spectral_radius(D) <= exp(-rate * dt).  Schur stability with a margin, so a solution on the
-# boundary is not "stable" by rounding.
-DEFAULT_DECAY_RATE_PER_S = 0.1
 # SLSQP is stopped when its measure of progress (distance from feasibility until a feasible
 # iterate is found, then the size of the change) has not improved by MIN_PROGRESS (relative)
 # in STALL_ITERATIONS iterations: near a binding stability margin it otherwise zigzags to its
@@ -69,7 +72,8 @@ class GainSolution:
     baseline: GainEvaluation
     result: GainEvaluation
     constraints_hold: bool
-    stable: bool
+    stable: bool  # spectral radius within radius_bound: what the optimiser enforced
+    radius_bound: float
     solve_time_s: float
     iterations: int
     evaluations: int
@@ -99,7 +103,8 @@ class GainSolution:
             )
         if not self.stable:
             parts.append(
-                f"closed loop not stable enough (spectral radius {self.result.spectral_radius:.6f})"
+                f"closed loop not stable enough (spectral radius {self.result.spectral_radius:.6f}"
+                f" > {self.radius_bound:.6f})"
             )
         if not self.within_domain:
             parts.append("footprints leave the surrogate's fit domain, where it means nothing")
@@ -184,7 +189,7 @@ def solve_prr(
         raise ArgumentError(
             f"reaction_steps must be in [0, {conops.horizon - 1}], got {reaction_steps}"
         )
-    rho_max = float(np.exp(-decay_rate_per_s * model.dt)) if model.dt else 1.0
+    rho_max = radius_bound(model, decay_rate_per_s)
     D0, directions = parametrisation(form, model, K_ref)
     risks = StepRisks(model, conops, integrand, D0, directions)
     if baseline is None:
@@ -198,7 +203,7 @@ def solve_prr(
     theta0 = np.zeros(directions.count)
     if K_start is not None and form == "k":
         theta0 = (check_matrix("K_start", K_start, (N_INPUTS, N_STATES)) - K_ref).ravel()
-    if not theta0.any() and _holds(baseline, thresholds, active, tolerance, integrand):
+    if not theta0.any() and _holds(baseline, thresholds, active, tolerance, integrand, rho_max):
         theta, iterations, message = theta0, 0, "initial gains already satisfy every constraint"
     else:
         margins = Margins(risks, StabilityBound(risks), thresholds, active, scale, rho_max)
@@ -222,7 +227,8 @@ def solve_prr(
         baseline=baseline,
         result=result,
         constraints_hold=bool(violation <= tolerance),
-        stable=bool(result.spectral_radius < 1.0),
+        stable=is_stable(result.spectral_radius, rho_max),
+        radius_bound=rho_max,
         solve_time_s=time.perf_counter() - started,
         iterations=iterations,
         evaluations=risks.evaluations,
@@ -239,10 +245,12 @@ def _holds(
     active: slice,
     tolerance: float,
     integrand: DifferentiableIntegrand,
+    rho_max: float,
 ) -> bool:
-    """Every threshold met, Schur-stable, inside the integrand's domain."""
+    """Every threshold met, stable (spectral radius within ``rho_max``), inside the
+    integrand's domain."""
     risks_hold = np.all(evaluation.step_risk[active] <= thresholds[active] + tolerance)
-    stable = evaluation.spectral_radius < 1.0
+    stable = is_stable(evaluation.spectral_radius, rho_max)
     return bool(risks_hold and stable and in_domain(evaluation.footprints, integrand))
 
 

@@ -49,7 +49,7 @@ from typing import Any, Literal, cast
 import numpy as np
 
 from prreach_gcs.engine.blas import single_threaded_blas
-from prreach_gcs.engine.dynamics import Cause, LinearModel
+from prreach_gcs.engine.dynamics import DEFAULT_DECAY_RATE_PER_S, Cause, LinearModel, radius_bound
 from prreach_gcs.engine.errors import ArgumentError, InfeasibleError
 from prreach_gcs.engine.evaluation import (
     THRESHOLD_FLOOR,
@@ -65,7 +65,7 @@ from prreach_gcs.engine.evaluation import (
     with_exact_risk,
 )
 from prreach_gcs.engine.hazard import Bounds, HazardMap
-from prreach_gcs.engine.optimize import DEFAULT_DECAY_RATE_PER_S, Form, GainSolution, solve_prr
+from prreach_gcs.engine.optimize import Form, GainSolution, solve_prr
 from prreach_gcs.engine.polygon import DifferentiableIntegrand, PolygonIntegrand
 from prreach_gcs.engine.reach import Conops, Footprints, footprints, reach_operators, reach_sets
 from prreach_gcs.engine.risk import step_risk
@@ -116,7 +116,7 @@ class PrrResult:
 
     @property
     def verified(self) -> bool:
-        """Every exact step risk at or below its threshold and a Schur-stable loop."""
+        """Every exact step risk at or below its threshold and a stable loop (:attr:`stable`)."""
         return self.check.meets_thresholds
 
     @property
@@ -125,7 +125,8 @@ class PrrResult:
 
     @property
     def stable(self) -> bool:
-        return bool(self.result.spectral_radius < 1.0)
+        """Spectral radius within the case's bound, the decay margin the optimiser enforces."""
+        return self.check.stable
 
     @property
     def within_domain(self) -> bool:
@@ -175,7 +176,8 @@ class PrrResult:
             )
         if not self.stable:
             parts.append(
-                f"closed loop not stable enough (spectral radius {self.result.spectral_radius:.6f})"
+                f"closed loop not stable enough (spectral radius {self.result.spectral_radius:.6f}"
+                f" > {self.check.radius_bound:.6f})"
             )
         if self.claim is Claim.IMPROVES_ON_CURRENT:
             parts.append(
@@ -205,6 +207,7 @@ class PrrResult:
             "optimised_on": self.optimised_on,
             "threshold_floor_relative": THRESHOLD_FLOOR,
             "rounding_tolerance": self.check.tolerance,
+            "spectral_radius_bound": self.check.radius_bound,
             "worst_step": self.check.worst_step + 1,
             "worst_excess": self.check.worst_excess,
             "risk_exact": self.check.risk_exact,
@@ -230,6 +233,11 @@ class PrrCase:
     @property
     def K_ref(self) -> np.ndarray:
         return self.K_lqr if self.K_reference is None else self.K_reference
+
+    @property
+    def radius_bound(self) -> float:
+        """The largest spectral radius of a stable closed loop (the decay margin)."""
+        return radius_bound(self.model, self.decay_rate_per_s)
 
     # -- the problem from a start set -------------------------------------------------
     def from_step(self, start_step: int, current_set: Zonotope | None = None) -> PrrCase:
@@ -418,7 +426,7 @@ class PrrCase:
         if np.array_equal(first, self.K_ref):
             held = check_gains(
                 reference.exact_steps, thresholds, reference.spectral_radius,
-                first_step=reaction_steps,
+                self.radius_bound, first_step=reaction_steps,
             )  # fmt: skip
             if held.meets_thresholds:
                 return [first]
@@ -511,7 +519,7 @@ class _Search:
         flown = with_exact_risk(solution.result, self.hazard_map, integrand)
         moved = not np.array_equal(solution.K, self.current.K)  # current gains improve nothing
         check = check_gains(
-            flown.exact_steps, self.thresholds, flown.spectral_radius,
+            flown.exact_steps, self.thresholds, flown.spectral_radius, case.radius_bound,
             current_step_risk_exact=self.current.step_risk_exact if moved else None,
             first_step=self.reaction,
         )  # fmt: skip

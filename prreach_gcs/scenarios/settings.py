@@ -12,9 +12,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from prreach_gcs.domain import LOSS_OF_CONTROL_PER_H, MODEL_DT_S, loss_of_control_per_step
-from prreach_gcs.engine.dynamics import LQR_Q, LQR_R
+from prreach_gcs.engine.dynamics import DEFAULT_DECAY_RATE_PER_S, LQR_Q, LQR_R
 from prreach_gcs.engine.hazard import GridMap, HazardMap, PolygonMap
-from prreach_gcs.engine.optimize import DEFAULT_DECAY_RATE_PER_S
 from prreach_gcs.engine.problem import PAPER_HORIZON, PAPER_PERIOD_STEPS
 from prreach_gcs.maps import NamedMap, load_map
 from prreach_gcs.scenarios.conops import PAPER_CONOPS, ConopsSpec, philadelphia_conops

@@ -74,14 +74,26 @@ def test_unmeetable_thresholds_give_the_weaker_claim_never_verified(paper_cases)
 
 
 def test_check_gains_claims():
-    r = np.array([1e-3, 2e-3])
-    assert check_gains(np.array([1e-3, 1e-3]), r, 0.99).claim is Claim.MEETS_THRESHOLDS
-    assert check_gains(np.array([1e-3, 1e-3]), r, 1.01).claim is Claim.NONE  # unstable
+    r, bound = np.array([1e-3, 2e-3]), 0.995
+    assert check_gains(np.array([1e-3, 1e-3]), r, 0.99, bound).claim is Claim.MEETS_THRESHOLDS
+    assert check_gains(np.array([1e-3, 1e-3]), r, 1.01, bound).claim is Claim.NONE  # unstable
     worse, better = np.array([3e-3, 3e-3]), np.array([1.5e-3, 3e-3])
-    assert check_gains(worse, r, 0.99).claim is Claim.NONE
-    improves = check_gains(better, r, 0.99, current_step_risk_exact=worse)
+    assert check_gains(worse, r, 0.99, bound).claim is Claim.NONE
+    improves = check_gains(better, r, 0.99, bound, current_step_risk_exact=worse)
     assert improves.claim is Claim.IMPROVES_ON_CURRENT and improves.worst_step == 1
-    assert check_gains(worse, r, 0.99, current_step_risk_exact=better).claim is Claim.NONE
+    assert check_gains(worse, r, 0.99, bound, current_step_risk_exact=better).claim is Claim.NONE
+
+
+def test_stable_means_within_the_decay_margin_the_optimiser_enforces(paper_cases):
+    case = paper_cases["rotor"]
+    bound = case.radius_bound
+    assert bound == pytest.approx(np.exp(-case.decay_rate_per_s * case.model.dt))
+    assert bound < 1.0
+    meets = np.array([1e-3, 1e-3]), np.array([1e-3, 2e-3])
+    slow = check_gains(*meets, 0.5 * (bound + 1.0), bound)  # Schur-stable, but decays too slowly
+    assert not slow.stable and slow.claim is Claim.NONE
+    edge = check_gains(*meets, bound, bound)  # the optimiser's constraint, met with equality
+    assert edge.stable and edge.claim is Claim.MEETS_THRESHOLDS
 
 
 def test_off_map_steps_get_the_stated_floor(paper_cases):
@@ -135,7 +147,7 @@ def test_tightening_stays_finite_where_the_exact_risk_is_zero():
     thresholds = np.array([-4e-19, 2e-20, -1e-19, 3e-19])
     exact = np.array([0.0, 6e-4, 0.0, 1.7e-3])
     flown = SimpleNamespace(exact_steps=exact, step_risk=np.array([1e-3, 1e-3, 0.0, 1e-3]))
-    check = check_gains(exact, thresholds, 0.99)
+    check = check_gains(exact, thresholds, 0.99, 0.995)
     bounds = np.full(4, 1e-3)
     tightened = _tightened(bounds, flown, thresholds, check, reaction_steps=0)
     assert np.all(np.isfinite(tightened))
