@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from prreach_gcs.geodesy import LocalFrame
+from prreach_gcs.maps.philadelphia import PHILADELPHIA_HOME
 
 __all__ = ["PAPER_CONOPS", "PHILADELPHIA_CONOPS", "ConopsSpec", "GeoConops", "philadelphia_conops"]
 
@@ -79,32 +80,36 @@ PAPER_CONOPS = ConopsSpec(
 
 # Initial squares of 50 m: a GNSS-grade position set widened to a city block's scale so that
 # reach sets cross blocks (Center City blocks are 120-150 m).  60 m altitude: clear of the
-# rowhouses, below the towers, as a delivery or inspection flight would fly.
-PHILADELPHIA_CONOPS: tuple[GeoConops, ...] = (
+# rowhouses, below the towers, as a delivery or inspection flight would fly.  Every one flies
+# to the frame's home, Washington Square; they differ in name, start and description only.
+CITY_HALF_WIDTH_M = 25.0
+CITY_ALTITUDE_M = 60.0
+PHILADELPHIA_CONOPS: tuple[GeoConops, ...] = tuple(
     GeoConops(
-        name="midtown-to-washington-square",
-        start_lat_lon=(39.9490, -75.1600),
-        target_lat_lon=(39.9469, -75.1524),
-        initial_half_width_m=25.0,
-        altitude_m=60.0,
-        description="Midtown Village (near 12th & Sansom) east over Washington Square West",
-    ),
-    GeoConops(
-        name="old-city-to-washington-square",
-        start_lat_lon=(39.9500, -75.1455),
-        target_lat_lon=(39.9469, -75.1524),
-        initial_half_width_m=25.0,
-        altitude_m=60.0,
-        description="Old City (near 3rd & Chestnut) south-west to Washington Square",
-    ),
-    GeoConops(
-        name="south-street-to-washington-square",
-        start_lat_lon=(39.9420, -75.1470),
-        target_lat_lon=(39.9469, -75.1524),
-        initial_half_width_m=25.0,
-        altitude_m=60.0,
-        description="South Street (near 4th) north-west over Society Hill rowhouses",
-    ),
+        name=name,
+        start_lat_lon=start,
+        target_lat_lon=PHILADELPHIA_HOME[:2],
+        initial_half_width_m=CITY_HALF_WIDTH_M,
+        altitude_m=CITY_ALTITUDE_M,
+        description=description,
+    )
+    for name, start, description in (
+        (
+            "midtown-to-washington-square",
+            (39.9490, -75.1600),
+            "Midtown Village (near 12th & Sansom) east over Washington Square West",
+        ),
+        (
+            "old-city-to-washington-square",
+            (39.9500, -75.1455),
+            "Old City (near 3rd & Chestnut) south-west to Washington Square",
+        ),
+        (
+            "south-street-to-washington-square",
+            (39.9420, -75.1470),
+            "South Street (near 4th) north-west over Society Hill rowhouses",
+        ),
+    )
 )
 
 

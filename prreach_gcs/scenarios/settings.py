@@ -7,6 +7,7 @@ city-scale LQR weights, risk period, loss-of-control weighting and decay margin 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -62,35 +63,55 @@ class Scenario:
         return self.named.name
 
 
+@dataclass(frozen=True)
+class _Settings:
+    """What sets a scenario apart: its CONOPS (from its map's frame) and model settings."""
+
+    conops: Callable[[NamedMap], ConopsSpec]
+    period_steps: int
+    Q: np.ndarray
+    decay_rate_per_s: float
+    weigh_loss_of_control: bool  # lambda times the chance of losing control in a risk step
+
+
+_SETTINGS = {
+    "paper": _Settings(
+        conops=lambda named: PAPER_CONOPS,
+        period_steps=PAPER_PERIOD_STEPS,
+        Q=LQR_Q,
+        decay_rate_per_s=DEFAULT_DECAY_RATE_PER_S,
+        weigh_loss_of_control=False,
+    ),
+    "philadelphia": _Settings(
+        conops=lambda named: philadelphia_conops().local(named.frame),
+        period_steps=CITY_PERIOD_STEPS,
+        Q=CITY_LQR_Q,
+        decay_rate_per_s=CITY_DECAY_RATE_PER_S,
+        weigh_loss_of_control=True,
+    ),
+}
+
+
 def scenario(name: str, *, data_dir: str | None = None, degree: int = 3) -> Scenario:
     """``paper``: the paper's grids and CONOPS with the engine's defaults; ``philadelphia``:
     the real Center City East maps (exact polygons) and its first CONOPS, in metres."""
-    if name == "paper":
-        return Scenario(
-            named=load_map("paper", data_dir=data_dir),
-            conops=PAPER_CONOPS,
-            horizon=PAPER_HORIZON,
-            period_steps=PAPER_PERIOD_STEPS,
-            Q=LQR_Q,
-            R=LQR_R,
-            decay_rate_per_s=DEFAULT_DECAY_RATE_PER_S,
-            degree=degree,
-        )
-    if name == "philadelphia":
-        named = load_map("philadelphia", data_dir=data_dir)
-        q = loss_of_control_per_step(CITY_PERIOD_STEPS * MODEL_DT_S)
+    settings = _SETTINGS.get(name)
+    if settings is None:
+        raise ValueError(f"unknown reproduction map {name!r}; choose 'paper' or 'philadelphia'")
+    named = load_map(name, data_dir=data_dir)
+    if settings.weigh_loss_of_control:
+        q = loss_of_control_per_step(settings.period_steps * MODEL_DT_S)
         named = replace(named, maps={k: scaled(m, q) for k, m in named.maps.items()})
-        return Scenario(
-            named=named,
-            conops=philadelphia_conops().local(named.frame),
-            horizon=PAPER_HORIZON,
-            period_steps=CITY_PERIOD_STEPS,
-            Q=CITY_LQR_Q,
-            R=LQR_R,
-            decay_rate_per_s=CITY_DECAY_RATE_PER_S,
-            degree=degree,
-        )
-    raise ValueError(f"unknown reproduction map {name!r}; choose 'paper' or 'philadelphia'")
+    return Scenario(
+        named=named,
+        conops=settings.conops(named),
+        horizon=PAPER_HORIZON,
+        period_steps=settings.period_steps,
+        Q=settings.Q,
+        R=LQR_R,
+        decay_rate_per_s=settings.decay_rate_per_s,
+        degree=degree,
+    )
 
 
 def scaled(hazard_map: HazardMap, factor: float) -> HazardMap:

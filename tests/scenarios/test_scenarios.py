@@ -6,11 +6,16 @@ import numpy as np
 import pytest
 
 from prreach_gcs.domain import MODEL_DT_S
+from prreach_gcs.engine.dynamics import DEFAULT_DECAY_RATE_PER_S, LQR_Q
 from prreach_gcs.engine.hazard import GridMap
+from prreach_gcs.engine.problem import PAPER_PERIOD_STEPS
 from prreach_gcs.geodesy import LocalFrame
+from prreach_gcs.maps import load_map
 from prreach_gcs.maps.philadelphia import PHILADELPHIA_HOME
 from prreach_gcs.scenarios import PAPER_CONOPS, PHILADELPHIA_CONOPS, philadelphia_conops
 from prreach_gcs.scenarios.settings import (
+    CITY_DECAY_RATE_PER_S,
+    CITY_LQR_Q,
     CITY_PERIOD_STEPS,
     LOSS_OF_CONTROL_PER_H,
     loss_of_control_per_step,
@@ -57,3 +62,17 @@ def test_scaled_map_and_loss_of_control():
     square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
     assert scaled(grid, 0.1).integrate_polygon(square) == pytest.approx(0.05)
     assert loss_of_control_per_step(3600.0) == pytest.approx(1 - np.exp(-0.01))
+
+
+def test_each_scenario_has_its_own_settings(data_dir):
+    paper = scenario("paper")
+    assert paper.conops is PAPER_CONOPS and paper.period_steps == PAPER_PERIOD_STEPS
+    assert paper.decay_rate_per_s == DEFAULT_DECAY_RATE_PER_S and paper.Q is LQR_Q
+    city = scenario("philadelphia", data_dir=str(data_dir))
+    raw = load_map("philadelphia", data_dir=str(data_dir))
+    q = loss_of_control_per_step(CITY_PERIOD_STEPS * MODEL_DT_S)
+    assert city.conops == philadelphia_conops().local(raw.frame)
+    assert (city.period_steps, city.decay_rate_per_s) == (CITY_PERIOD_STEPS, CITY_DECAY_RATE_PER_S)
+    assert city.Q is CITY_LQR_Q and city.R is paper.R and city.horizon == paper.horizon
+    for outcome, weighted in city.named.maps.items():  # lambda weighted by a loss of control
+        np.testing.assert_allclose(weighted.values, q * raw.maps[outcome].values)
