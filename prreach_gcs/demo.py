@@ -20,7 +20,7 @@ import sys
 import tempfile
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from prreach_gcs.api.server import DEFAULT_HTTP, ApiServer, service_api
@@ -73,12 +73,10 @@ def run_demo(options: DemoOptions) -> int:
     home = mission.home
     store = create_store(options.db)
     first_event = max((event.id for event in store.events()), default=0)
-    config = ServiceConfig(
-        assessment=AssessmentConfig(
-            primary_outcome=options.outcome,
-            **({} if options.threshold is None else {"threshold": options.threshold}),
-        )
-    )
+    assessment = AssessmentConfig(primary_outcome=options.outcome)
+    if options.threshold is not None:
+        assessment = replace(assessment, threshold=options.threshold)
+    config = ServiceConfig(assessment=assessment)
     flight = DemoFlight(
         name=options.mission.name,
         items=link_items_from_mission(mission),
@@ -114,6 +112,8 @@ def run_demo(options: DemoOptions) -> int:
             if not session().assessed.wait(120.0):
                 raise TimeoutError("no assessment within 120 s")
             result = session().assessment
+            if result is None:  # withdrawn since: the vehicle's mission changed
+                raise MissionError("the assessment was withdrawn: the vehicle's mission changed")
             return "\n".join(
                 [f"assessment: {result.verdict.value}, risk {result.risk:.3g}",
                  *assessment_lines(result, mission, hazard_map)]
@@ -126,7 +126,7 @@ def run_demo(options: DemoOptions) -> int:
                        responded=lambda: _responded(session()))  # fmt: skip
             if options.keep:
                 _wait_for_ctrl_c(http)
-        except (LinkError, TimeoutError, OSError) as error:
+        except (LinkError, MissionError, TimeoutError, OSError) as error:
             print(f"prreach-gcs demo: error: {error}\n--- simulator log ---\n"
                   f"{sim.log_text()[-2000:]}", file=sys.stderr)  # fmt: skip
             code = 2

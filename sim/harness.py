@@ -39,7 +39,7 @@ T = TypeVar("T")
 
 
 def poll_until(
-    condition: Callable[[], T], timeout_s: float, what: str, *, interval_s: float = 0.05
+    condition: Callable[[], T | None], timeout_s: float, what: str, *, interval_s: float = 0.05
 ) -> T:
     """The first truthy value of ``condition()``, asked every ``interval_s`` (at least once,
     and once more at the deadline); :class:`TimeoutError` naming ``what`` after ``timeout_s``."""
