@@ -22,6 +22,10 @@ from prreach_gcs.link import MavlinkEndpoint, Message, wait_for
 from sim.harness import SimProcess, poll_until
 
 SPEED = 20.0
+# MAVSDK hears the vehicle within a second on a quiet machine; on a loaded one (several test
+# runs on two cores) the simulator's start and MAVSDK's discovery can take far longer.  A bound
+# on a condition, not a sleep: a healthy run waits no longer than it must.
+FIRST_AUTOPILOT_S = 90.0
 
 
 @contextmanager
@@ -51,6 +55,15 @@ def until(condition: Callable[[], Any], timeout_s: float, what: str) -> Any:
         pytest.fail(str(timeout))
 
 
+def _autopilot(mavsdk: Mavsdk, sim: SimProcess) -> object | None:
+    """MAVSDK's first autopilot if it has one within a second; fails at once if the simulator
+    has exited (no waiting out the deadline for a vehicle that is gone)."""
+    process = sim.process
+    if process is not None and process.poll() is not None:
+        pytest.fail(f"the simulator exited ({process.returncode}):\n{sim.log_text()}")
+    return mavsdk.first_autopilot(1.0)
+
+
 @pytest.fixture
 def vehicle(sims, request) -> Iterator[tuple[SimProcess, object]]:
     """A simulator at ``SPEED`` (or the speed given by indirect parametrisation) and the
@@ -58,8 +71,7 @@ def vehicle(sims, request) -> Iterator[tuple[SimProcess, object]]:
     sim = sims.start(speed=getattr(request, "param", SPEED))
     mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     mavsdk.add_any_connection(f"udpin://0.0.0.0:{sim.ports['api_client']}")
-    system = mavsdk.first_autopilot(10.0)
-    assert system is not None, sim.log_text()
+    system = until(lambda: _autopilot(mavsdk, sim), FIRST_AUTOPILOT_S, "MAVSDK's first autopilot")
     try:
         yield sim, system
     finally:
