@@ -17,7 +17,7 @@ from collections.abc import Collection, Mapping, Sequence
 from concurrent.futures import Executor
 from typing import Literal
 
-from prreach_gcs.link import LinkRouter, MavlinkEndpoint, Message, open_endpoint
+from prreach_gcs.link import LinkRouter, MavlinkEndpoint, Message, load_signing_key, open_endpoint
 from prreach_gcs.link.ids import MavAutopilot, MavType
 from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.service.geometry import PngRenderer
@@ -34,7 +34,7 @@ from prreach_gcs.service.workers import (
 from prreach_gcs.store import Store
 from prreach_gcs.store.access import assign_vehicle
 
-__all__ = ["DEFAULT_URL", "SWITCH_INTERVAL_S", "GroundService"]
+__all__ = ["DEFAULT_URL", "SWITCH_INTERVAL_S", "GroundService", "signing_keys"]
 
 log = logging.getLogger(__name__)
 
@@ -49,6 +49,20 @@ SWITCH_INTERVAL_S = 0.0005
 # A session commands only while its lease has this long left: a gain upload (~100 round
 # trips) then finishes before any other replica could take the vehicle.
 COMMAND_MARGIN_S = 1.0
+
+
+def signing_keys(specs: Sequence[str], urls: Sequence[str]) -> dict[str, bytes]:
+    """``FILE`` keys every link, ``URL=FILE`` one of ``urls`` (later specs win)."""
+    keys: dict[str, bytes] = {}
+    for spec in specs:
+        url, separator, path = spec.partition("=")
+        if not separator:
+            keys.update(dict.fromkeys(urls, load_signing_key(spec)))
+        elif url in urls:
+            keys[url] = load_signing_key(path)
+        else:
+            raise ValueError(f"--signing-key {spec}: {url} is not one of the --mavlink links")
+    return keys
 
 
 def _open_all(

@@ -59,6 +59,8 @@ def test_reproduce_refuses_a_file_as_its_output_directory(capsys, tmp_path):
         (["--deadline", "-1"], "response_deadline_s must be a positive number, got -1.0"),
         (["--deadline", "nan"], "response_deadline_s must be a positive number, got nan"),
         (["--sysid", "999"], "system id must be 1..255"),
+        (["--workers", "0"], "--workers must be 1..32, got 0"),
+        (["--workers", "33"], "--workers must be 1..32, got 33"),
         (["--db", "notaurl://x"], "--db 'notaurl://x' is not a database URL"),
     ],
 )
