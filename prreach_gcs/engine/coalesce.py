@@ -13,6 +13,13 @@ lies inside ``Z``) loses at most ``rtol`` of ``Z``'s area; otherwise the step ke
 generators.  A zonotope's area is ``4 sum_{i<j} |g_i x g_j|``, so the loss is exact up to
 rounding, and for any density ``0 <= lambda <= lambda_max`` the mean over the footprint moves by
 at most ``2 lambda_max loss / area`` (see :func:`coalesce_steps`).
+
+A merged zonotope also lies within a known distance of the original (what a geofence check
+needs, :mod:`prreach_gcs.service.fence_check`): write each generator of a run as
+``g_i = a_i d + b_i d_perp`` along the unit direction ``d`` of the run's sum, where the
+``b_i`` (with the run's signs) sum to zero; then for every unit ``u`` the support functions
+differ by ``h_Z(u) - h_Z'(u) <= sum_i |b_i| = sum_i |g_i x d|``, which bounds the Hausdorff
+distance (the step's *gap*).
 """
 
 from __future__ import annotations
@@ -32,13 +39,14 @@ def zonotope_areas(generators: np.ndarray) -> np.ndarray:
     return 2.0 * cross.sum(axis=(-2, -1))  # the full matrix counts every pair twice
 
 
-def _merged(generators: np.ndarray) -> np.ndarray:
+def _merged(generators: np.ndarray) -> tuple[np.ndarray, float]:
     """One step's ``(2, g)`` generators with zero columns dropped and near-parallel runs summed
-    (each turned into the upper half plane first, so that parallel ones point the same way);
-    with nothing to sum, the non-zero generators as they were."""
+    (each turned into the upper half plane first, so that parallel ones point the same way),
+    and the gap (see the module's docstring); with nothing to sum, the non-zero generators as
+    they were (gap 0)."""
     kept = generators[:, np.any(generators != 0.0, axis=0)]
     if kept.shape[1] < 2:
-        return kept
+        return kept, 0.0
     g = kept
     flip = (g[1] < 0) | ((g[1] == 0) & (g[0] < 0))
     g = np.where(flip, -g, g)
@@ -52,24 +60,35 @@ def _merged(generators: np.ndarray) -> np.ndarray:
     # Directions just below pi are parallel to those just above 0 (opposite after the flip).
     first, last = sums[:, 0] / np.linalg.norm(sums[:, 0]), sums[:, -1] / np.linalg.norm(sums[:, -1])
     if sums.shape[1] > 1 and abs(first[0] * last[1] - first[1] * last[0]) <= PARALLEL_SINE:
+        run = np.where(run == run[-1], 0, run)
         sums = np.concatenate([sums[:, :1] - sums[:, -1:], sums[:, 1:-1]], axis=1)
-    return kept if sums.shape[1] == kept.shape[1] else sums
+    if sums.shape[1] == kept.shape[1]:
+        return kept, 0.0
+    d = sums[:, run] / np.linalg.norm(sums[:, run], axis=0)
+    return sums, float(np.abs(g[0] * d[1] - g[1] * d[0]).sum())
 
 
-def coalesce_steps(generators: np.ndarray, rtol: float = COALESCE_RTOL) -> tuple[np.ndarray, float]:
+def coalesce_steps(
+    generators: np.ndarray, rtol: float = COALESCE_RTOL
+) -> tuple[np.ndarray, float, np.ndarray]:
     """Footprint generators ``(S, 2, g)`` with parallel ones merged, padded with zero columns to
-    the widest step, and the largest relative area lost by a merge kept (at most ``rtol``).
+    the widest step, the largest relative area lost by a merge kept (at most ``rtol``), and
+    each step's gap ``(S,)``: the merged footprint is within it of the original.
 
     A zero column adds a zero-length edge, which every polygon integral counts as nothing.
     """
     merged = [_merged(step) for step in generators]
     original = zonotope_areas(generators)
     kept = []
+    gaps = np.zeros(len(generators))
     worst = 0.0
-    for step, candidate, area in zip(generators, merged, original, strict=True):
+    for index, (step, (candidate, gap), area) in enumerate(
+        zip(generators, merged, original, strict=True)
+    ):
         loss = (area - float(zonotope_areas(candidate))) / area if area > 0 else 0.0
         if abs(loss) <= rtol:
             kept.append(candidate)
+            gaps[index] = gap
             worst = max(worst, abs(loss))
         else:
             kept.append(step)
@@ -77,4 +96,4 @@ def coalesce_steps(generators: np.ndarray, rtol: float = COALESCE_RTOL) -> tuple
     out = np.zeros((len(kept), 2, width))
     for index, step in enumerate(kept):
         out[index, :, : step.shape[1]] = step
-    return out, worst
+    return out, worst, gaps

@@ -1,8 +1,9 @@
 """Arm authorisation (PX4's COM_ARM_AUTH, MAV_CMD_ARM_AUTHORIZATION_REQUEST): the decision.
 
-Arming is granted only for the mission the vehicle holds now, assessed, within the service's
-current threshold (so lowering the threshold takes effect without a new assessment).  Denials
-carry a ``MAV_ARM_AUTH_DENIED_REASON`` for the COMMAND_ACK and a sentence for the operator.
+Arming is granted only for the mission the vehicle holds now, assessed, not rejected for a
+reason of its own (its reach set leaves the map's data or the geofence), and within the
+service's current threshold (so lowering the threshold takes effect without a new
+assessment).  Denials carry a ``MAV_ARM_AUTH_DENIED_REASON`` for the COMMAND_ACK and a sentence for the operator.
 """
 
 from __future__ import annotations
@@ -38,11 +39,13 @@ def arm_decision(
     risk: float | None,
     threshold: float,
     assessment_pending: bool = False,
+    rejected_for: str | None = None,
 ) -> ArmDecision:
     """Grant or deny arming for the vehicle's current mission.
 
     ``mission_sha256`` is the digest of the mission on the vehicle now, ``assessed_sha256`` and
-    ``risk`` those of its latest assessment (``None`` when there is none).
+    ``risk`` those of its latest assessment (``None`` when there is none), ``rejected_for``
+    the reason that assessment is reject whatever the risk (``None``: none).
     """
     if mission_sha256 is None:
         return ArmDecision(False, DeniedReason.INVALID_WAYPOINT, "no mission on the vehicle")
@@ -51,6 +54,10 @@ def arm_decision(
             # TIMEOUT tells the operator to retry shortly rather than to change anything.
             return ArmDecision(False, DeniedReason.TIMEOUT, "mission assessment in progress")
         return ArmDecision(False, DeniedReason.INVALID_WAYPOINT, "mission not assessed")
+    if rejected_for is not None:
+        return ArmDecision(
+            False, DeniedReason.INVALID_WAYPOINT, f"mission rejected: {rejected_for}"
+        )
     if not risk <= threshold:  # also denies NaN
         return ArmDecision(
             False,

@@ -94,6 +94,7 @@ class MissionAssessment:
     # Windows whose footprints leave the vehicle's geofence (service.fence_check); None: no
     # fence known (a mission file alone, or a vehicle without one).
     fence_breaches: list[dict[str, Any]] | None = None
+    fence_reason: str | None = None  # set with fence_breaches when there are any: reject
 
     @property
     def mission_windows(self) -> list[Window]:
@@ -132,8 +133,14 @@ class MissionAssessment:
         return 1.0 - self.success_probability(self.scored_gains)
 
     @property
+    def verdict_reason(self) -> str | None:
+        """Why the verdict is reject whatever the risk: ``reason`` and the fence's, if any."""
+        reasons = [r for r in (self.reason, self.fence_reason) if r is not None]
+        return "; ".join(reasons) if reasons else None
+
+    @property
     def verdict(self) -> Verdict:
-        if self.reason is not None or not self.risk <= self.config.threshold:
+        if self.verdict_reason is not None or not self.risk <= self.config.threshold:
             return Verdict.REJECT
         return Verdict.ACCEPT
 
@@ -162,7 +169,7 @@ class MissionAssessment:
             "mission_sha256": self.mission_sha256,
             "map": self.map_name,
             "verdict": self.verdict.value,
-            "reason": self.reason,
+            "reason": self.verdict_reason,
             "risk": self.risk,
             "success_probability": 1.0 - self.risk,
             "threshold": config.threshold,

@@ -124,7 +124,7 @@ class CauseCase:
         self.n_legs = len(legs)
         self.longest = int(self.plan.steps.max()) if len(self.plan) else 1
         self._operators: dict[bytes, ReachOperators] = {}
-        self._shapes: dict[bytes, tuple[np.ndarray, float]] = {}
+        self._shapes: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}  # generators, gaps
         self._totals: dict[tuple[bytes, int], WindowTotals] = {}
         self.merge_area_loss = 0.0  # largest relative area a generator merge lost (<= 1e-13)
 
@@ -168,13 +168,17 @@ class CauseCase:
 
     def _shape(self, K: np.ndarray, steps: int) -> Footprints:
         """Generators of steps ``0..steps`` with parallel ones merged (centres unused)."""
+        merged = self._merged(K)[0][: steps + 1]
+        return Footprints(np.zeros((steps + 1, 2)), merged, merged.shape[-1], 0)
+
+    def _merged(self, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The longest window's merged generators and each step's gap (engine.coalesce)."""
         key = K.tobytes()
         if key not in self._shapes:
-            merged, loss = coalesce_steps(self._footprints(K).generators)
-            self._shapes[key] = (merged, loss)
+            merged, loss, gaps = coalesce_steps(self._footprints(K).generators)
+            self._shapes[key] = (merged, gaps)
             self.merge_area_loss = max(self.merge_area_loss, loss)
-        merged = self._shapes[key][0][: steps + 1]
-        return Footprints(np.zeros((steps + 1, 2)), merged, merged.shape[-1], 0)
+        return self._shapes[key]
 
     def stream(
         self, K: np.ndarray, hazard_map: HazardMap
@@ -218,18 +222,31 @@ class CauseCase:
                 return True
         return False
 
-    def polygons(self, K: np.ndarray) -> list[np.ndarray]:
-        """Footprint vertices halfway through and at the end of every window, in window order."""
-        per_window: list[list[np.ndarray]] = [[] for _ in range(self.n_windows)]
+    def footprint_batches(
+        self, K: np.ndarray
+    ) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """``(window indices, vertices (w, T + 1, 2 g, 2), gaps (T + 1,))`` batch by batch: the
+        footprint polygon of every risk step ``0..T`` of the windows with gains ``K``, and how
+        far each step's merged footprint may lie inside its exact one (engine.coalesce)."""
         for steps, indices in self.plan.batches():
             shape = self._shape(K, steps).generators
             references = self.plan.references(indices, steps)
             centers = footprint_centers(self._ops(K, steps), self._template(steps), references)
+            tiled = np.broadcast_to(shape, (len(indices), *shape.shape)).reshape(
+                -1, *shape.shape[1:]
+            )
+            vertices = polygon_batch(centers.reshape(-1, 2), tiled).vertices
+            gaps = self._merged(K)[1][: steps + 1]
+            yield indices, vertices.reshape(len(indices), steps + 1, *vertices.shape[1:]), gaps
+
+    def polygons(self, K: np.ndarray) -> list[np.ndarray]:
+        """Footprint vertices halfway through and at the end of every window, in window order."""
+        per_window: list[list[np.ndarray]] = [[] for _ in range(self.n_windows)]
+        for indices, vertices, _ in self.footprint_batches(K):
+            steps = vertices.shape[1] - 1
             for step in sorted({max(1, steps // 2), steps}):
-                tiled = np.broadcast_to(shape[step], (len(indices), *shape.shape[1:]))
-                for index, vertices in zip(indices, polygon_batch(centers[:, step], tiled).vertices,
-                                           strict=True):  # fmt: skip
-                    per_window[index].append(vertices)
+                for index, polygon in zip(indices, vertices[:, step], strict=True):
+                    per_window[index].append(polygon)
         return [vertices for window in per_window for vertices in window]
 
     def risk_to_go(self, K: np.ndarray, hazard_map: HazardMap, time_s: float) -> float:

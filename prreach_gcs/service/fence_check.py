@@ -2,19 +2,28 @@
 
 The allowed region is PX4's (and the sim's, :mod:`sim.geofence`): inside at least one
 inclusion zone, if there are any, and in no exclusion zone.  A window *breaches* it when the
-region its footprints sweep leaves the allowed region: the sweep is the convex hull of the
-initial position box at the window's start and the footprints the assessment keeps for it
-(halfway through and at its end, :attr:`MissionAssessment.reach_polygons`).  Within a window
-the reference is straight and the footprints are convex, so the hull covers the steps in
-between up to the footprints' growth between the kept steps (the kept footprints are at most
-half a window apart).  Circles are polygons of 64 vertices (inside the circle: the area lost
-is under 0.2 %).
+footprint of any of its risk steps ``0..T`` (:meth:`CauseCase.footprint_batches`, a batch
+of windows at a time) leaves the allowed region:
+
+- inclusion: the footprint must lie inside one zone (a circle: every vertex within the
+  radius; a polygon: contained), or else inside their union, where circles are inscribed
+  polygons of :data:`CIRCLE_SEGMENTS` per quarter (inside the circle: conservative);
+- exclusion: the footprint must not meet the zone (a circle: the distance from its centre to
+  the footprint polygon, exact; a polygon: intersection, exact).
+
+Each footprint is the merged zonotope of :mod:`prreach_gcs.engine.coalesce`, which lies
+within a step's *gap* (a proven bound, nanometres or zero) of the exact one: every test above
+is made with that margin, so it is exact for the reach set as computed, and conservative.
+
+What it covers: the reach set *at the risk steps* (every ``period_steps`` model steps,
+0.1 s by default), each step's footprint whole.  Between two risk steps the vehicle's set is
+not computed and so not checked: the claim is "at every risk step", not in continuous time.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,77 +35,170 @@ from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.link.fence import FenceZone
 from prreach_gcs.service.assessment import MissionAssessment
 from prreach_gcs.service.errors import BadInputError
-from prreach_gcs.service.windows import Window
+from prreach_gcs.service.exposure import CauseCase
 
 __all__ = [
+    "Fence",
     "FenceBreach",
-    "allowed_region",
     "check_fence",
     "fence_breaches",
     "fence_line",
+    "fence_reason",
     "plan_fence",
 ]
 
-CIRCLE_SEGMENTS = 16  # per quarter circle
-DEPTH_STEP_M = 0.25  # sampling of a footprint's overlap with an exclusion zone
+CIRCLE_SEGMENTS = 16  # per quarter circle, for the union of several inclusion zones only
+DEPTH_STEP_M = 0.25  # sampling of a footprint's overlap with an exclusion polygon
+OUTSIDE_INCLUSION = "outside every inclusion zone"
 
 
 @dataclass(frozen=True)
 class FenceBreach:
-    """One window whose swept footprint under ``cause`` leaves the fence."""
+    """One window whose footprints under ``cause`` leave the fence."""
 
     cause: str
     leg: int
     window: int
     start_time_s: float
-    outside_m: float  # how far the farthest footprint vertex lies outside the allowed region
-    zone: str  # "outside every inclusion zone" or "inside exclusion zone N"
+    outside_m: float  # how far the footprints reach out of the allowed region (see Fence)
+    zone: str  # "outside every inclusion zone" or "inside exclusion zone N": the farthest
+    time_s: float  # the first risk step whose footprint leaves the fence
+    steps: int  # how many of the window's risk steps do
 
     def to_dict(self) -> dict[str, Any]:
         return {"cause": self.cause, "leg": self.leg, "window": self.window,
                 "start_time_s": self.start_time_s, "outside_m": self.outside_m,
-                "zone": self.zone}  # fmt: skip
+                "zone": self.zone, "time_s": self.time_s, "steps": self.steps}  # fmt: skip
 
 
-def allowed_region(
-    zones: Sequence[FenceZone], frame: LocalFrame
-) -> tuple[shapely.Geometry | None, list[shapely.Geometry]]:
-    """The union of the inclusion zones (``None``: no inclusion zone, everywhere is in) and
-    the exclusion zones, in ``frame``'s north, east metres."""
-    inclusions, exclusions = [], []
-    for zone in zones:
-        (inclusions if zone.inclusion else exclusions).append(_shape(zone, frame))
-    return (shapely.union_all(inclusions) if inclusions else None), exclusions
+@dataclass(frozen=True)
+class Zone:
+    """A zone in a frame's north, east metres: a polygon, or a circle (centre point, radius)."""
+
+    shape: shapely.Geometry
+    radius_m: float | None = None
+
+    @classmethod
+    def of(cls, zone: FenceZone, frame: LocalFrame) -> Zone:
+        if zone.center_deg is not None:
+            north, east, _ = frame.to_ned(*zone.center_deg)
+            return cls(shapely.Point(float(north), float(east)), zone.radius_m)
+        lat, lon = np.array(zone.vertices_deg).T
+        polygon = shapely.Polygon(frame.to_ned(lat, lon)[:, :2]).buffer(0)  # valid either way
+        shapely.prepare(polygon)
+        return cls(polygon)
+
+    def inscribed(self) -> shapely.Geometry:
+        """The zone, or for a circle the polygon inscribed in it."""
+        if self.radius_m is None:
+            return self.shape
+        return self.shape.buffer(self.radius_m, quad_segs=CIRCLE_SEGMENTS)
+
+    def contains(self, polygons: np.ndarray, vertices: np.ndarray, gap: np.ndarray) -> np.ndarray:
+        """Which footprints lie inside, by at least their gap."""
+        if self.radius_m is not None:
+            centre = np.array(self.shape.coords[0])
+            far = np.linalg.norm(vertices - centre, axis=-1).max(axis=-1)
+            return far <= self.radius_m - gap
+        return _contains(self.shape, polygons, gap)
+
+    def distances(self, vertices: np.ndarray) -> np.ndarray:
+        """Each vertex's distance outside the zone (0 inside)."""
+        if self.radius_m is not None:
+            centre = np.array(self.shape.coords[0])
+            return np.maximum(0.0, np.linalg.norm(vertices - centre, axis=-1) - self.radius_m)
+        points = shapely.points(vertices.reshape(-1, 2))
+        return shapely.distance(self.shape, points).reshape(vertices.shape[:-1])
+
+    def depths(self, polygons: np.ndarray, gap: np.ndarray) -> np.ndarray:
+        """How deep each footprint (grown by its gap) reaches in: a circle's exactly, from its
+        edge; a polygon's 0 for one that enters (sampled later, :func:`_sampled_depth`);
+        ``-inf`` for one that stays out."""
+        distance = shapely.distance(self.shape, polygons)
+        if self.radius_m is not None:
+            depth = self.radius_m + gap - distance
+            return np.where(depth >= 0.0, depth, -np.inf)
+        return np.where(distance <= gap, 0.0, -np.inf)
+
+
+@dataclass(frozen=True)
+class Fence:
+    """A geofence's zones in a frame, and the tests of footprints against them."""
+
+    inclusions: tuple[Zone, ...]
+    exclusions: tuple[Zone, ...]
+
+    @classmethod
+    def build(cls, zones: Sequence[FenceZone], frame: LocalFrame) -> Fence:
+        shapes = [(zone.inclusion, Zone.of(zone, frame)) for zone in zones]
+        return cls(tuple(z for inside, z in shapes if inside),
+                   tuple(z for inside, z in shapes if not inside))  # fmt: skip
+
+    @property
+    def labels(self) -> list[str]:
+        """Names of the depth columns of :meth:`depths`."""
+        return [OUTSIDE_INCLUSION] + [
+            f"inside exclusion zone {n}" for n in range(len(self.exclusions))
+        ]
+
+    def depths(self, vertices: np.ndarray, gap: np.ndarray) -> np.ndarray:
+        """Per footprint ``(n, 2 g, 2)`` with gaps ``(n,)``: how far it leaves the allowed
+        region, per column of :attr:`labels` (``-inf``: it does not)."""
+        polygons = shapely.polygons(vertices)
+        out = np.full((len(vertices), 1 + len(self.exclusions)), -np.inf)
+        if self.inclusions:
+            outside = ~self._inside(polygons, vertices, gap)
+            if outside.any():
+                distances = np.min(
+                    [z.distances(vertices[outside]) for z in self.inclusions], axis=0
+                )
+                out[outside, 0] = distances.max(axis=-1) + gap[outside]
+        for column, zone in enumerate(self.exclusions, start=1):
+            out[:, column] = zone.depths(polygons, gap)
+        return out
+
+    def _inside(self, polygons: np.ndarray, vertices: np.ndarray, gap: np.ndarray) -> np.ndarray:
+        inside = np.zeros(len(polygons), bool)
+        for zone in self.inclusions:
+            inside |= zone.contains(polygons, vertices, gap)
+        rest = ~inside
+        if len(self.inclusions) > 1 and rest.any():  # across zones: their union
+            union = shapely.union_all([zone.inscribed() for zone in self.inclusions])
+            shapely.prepare(union)
+            inside[rest] = _contains(union, polygons[rest], gap[rest])
+        return inside
 
 
 def fence_breaches(
     assessment: MissionAssessment, zones: Sequence[FenceZone], frame: LocalFrame
 ) -> list[FenceBreach]:
-    """Every (cause, window) whose swept footprint leaves the fence ``zones`` (in time order
-    per cause); empty when there is no fence."""
-    if not zones:
+    """Every (cause, window) whose footprints with the nominal gains leave the fence ``zones``
+    at some risk step (in time order per cause); empty when there is no fence."""
+    if not zones or assessment.K_nominal is None:
         return []
-    inclusion, exclusions = allowed_region(zones, frame)
-    half = assessment.config.position_uncertainty_m
+    fence = Fence.build(zones, frame)
     breaches = []
-    for cause, polygons in assessment.reach_polygons.items():
-        for index, window, sweep in _sweeps(assessment.mission_windows, polygons, half):
-            zone = _breached(sweep, inclusion, exclusions)
-            if zone is not None:
-                breaches.append(
-                    FenceBreach(Cause(cause).value, window.leg, index, window.start_time_s,
-                                _outside_m(sweep, inclusion, exclusions), zone)
-                )  # fmt: skip
+    for case in assessment.cases.values():
+        breaches += sorted(
+            _case_breaches(case, assessment.K_nominal, fence), key=lambda b: b.window
+        )
     return breaches
 
 
 def check_fence(
     assessment: MissionAssessment, zones: Sequence[FenceZone], frame: LocalFrame
 ) -> None:
-    """Set ``assessment.fence_breaches`` (left ``None`` when there is no fence to check)."""
+    """Set ``assessment.fence_breaches`` (left ``None`` when there is no fence to check), and
+    reject the mission when there are any: PX4 enforces the fence (``GF_ACTION``)."""
     if zones:
         breaches = fence_breaches(assessment, zones, frame)
         assessment.fence_breaches = [b.to_dict() for b in breaches]
+        assessment.fence_reason = fence_reason(assessment.fence_breaches)
+
+
+def fence_reason(breaches: Sequence[dict[str, Any]]) -> str | None:
+    """The verdict's reason for ``breaches`` (``None``: there are none)."""
+    return f"reach set leaves the geofence: {_summary(breaches)}" if breaches else None
 
 
 def fence_line(breaches: Sequence[dict[str, Any]] | None) -> str | None:
@@ -104,13 +206,17 @@ def fence_line(breaches: Sequence[dict[str, Any]] | None) -> str | None:
     if breaches is None:
         return None
     if not breaches:
-        return "fence: every reach-set footprint stays inside the geofence"
+        return "fence: every risk step's reach-set footprint stays inside the geofence"
+    return f"fence: {_summary(breaches)}"
+
+
+def _summary(breaches: Sequence[dict[str, Any]]) -> str:
     worst = max(breaches, key=lambda b: b["outside_m"])
     windows = len({b["window"] for b in breaches})
     return (
-        f"fence: {windows} window(s) leave the geofence ({len(breaches)} cause x window); "
+        f"{windows} window(s) leave it ({len(breaches)} cause x window); "
         f"the farthest {worst['outside_m']:.1f} m, {worst['zone']}, leg {worst['leg']} "
-        f"window {worst['window']} ({worst['cause']})"
+        f"window {worst['window']} at {worst['time_s']:.1f} s ({worst['cause']})"
     )
 
 
@@ -139,67 +245,61 @@ def plan_fence(text: str) -> list[FenceZone]:
     return zones
 
 
-def _sweeps(
-    windows: Sequence[Window], polygons: Sequence[np.ndarray], half_m: float
-) -> Iterator[tuple[int, Window, shapely.Geometry]]:
-    """Each window with the hull of its start box and its kept footprints."""
-    # As MissionAssessment keeps them: one footprint halfway and one at the end of each
-    # window (one only for a window of one step).
-    counts = [len({max(1, w.conops.horizon // 2), w.conops.horizon}) for w in windows]
-    if sum(counts) != len(polygons):
-        raise ValueError(f"{len(polygons)} footprints for {len(windows)} windows")
-    first = 0
-    for index, (window, count) in enumerate(zip(windows, counts, strict=True)):
-        start = window.conops.reference_xy[0]
-        box = np.array([(-1, -1), (1, -1), (1, 1), (-1, 1)]) * half_m + start
-        points = np.vstack([box, *polygons[first : first + count]])
-        first += count
-        yield index, window, shapely.MultiPoint(points).convex_hull
+def _case_breaches(case: CauseCase, K: np.ndarray, fence: Fence) -> list[FenceBreach]:
+    """The windows whose footprints leave ``fence``, one batch of windows in memory."""
+    plan, labels = case.plan, fence.labels
+    found = []
+    for indices, vertices, gaps in case.footprint_batches(K):
+        w, steps = vertices.shape[:2]
+        flat = vertices.reshape(w * steps, *vertices.shape[2:])
+        depths = fence.depths(flat, np.tile(gaps, w)).reshape(w, steps, -1)
+        for row in np.flatnonzero(np.isfinite(depths).any(axis=(1, 2))):
+            window = int(indices[row])
+            depth = _window_depths(fence, vertices[row], depths[row], gaps)
+            column = int(np.argmax(depth))
+            hits = np.flatnonzero(np.isfinite(depths[row]).any(axis=1))
+            found.append(FenceBreach(
+                Cause(case.cause).value, int(plan.leg[window]), window,
+                float(plan.start_time_s[window]), float(depth[column]), labels[column],
+                float(plan.start_time_s[window] + hits[0] * plan.period_s), len(hits),
+            ))  # fmt: skip
+    return found
 
 
-def _breached(
-    sweep: shapely.Geometry, inclusion: shapely.Geometry | None, exclusions: list[shapely.Geometry]
-) -> str | None:
-    if inclusion is not None and not inclusion.contains(sweep):
-        return "outside every inclusion zone"
-    for number, exclusion in enumerate(exclusions):
-        if exclusion.intersects(sweep):
-            return f"inside exclusion zone {number}"
-    return None
+def _window_depths(
+    fence: Fence, vertices: np.ndarray, depths: np.ndarray, gaps: np.ndarray
+) -> np.ndarray:
+    """One window's depth per column: the deepest step's; an exclusion polygon's sampled over
+    the union of the footprints that enter it."""
+    out = depths.max(axis=0)
+    for column, zone in enumerate(fence.exclusions, start=1):
+        entering = np.isfinite(depths[:, column])
+        if zone.radius_m is None and entering.any():
+            footprints = shapely.union_all(shapely.polygons(vertices[entering]))
+            out[column] = _sampled_depth(zone.shape, footprints) + float(gaps[entering].max())
+    return out
 
 
-def _outside_m(
-    sweep: shapely.Geometry, inclusion: shapely.Geometry | None, exclusions: list[shapely.Geometry]
-) -> float:
-    """How far the sweep reaches out of the allowed region: the farthest of its vertices from
-    the inclusion zones, or the deepest of its points into an exclusion zone (from that zone's
-    edge, sampled every :data:`DEPTH_STEP_M`)."""
-    depth = 0.0
-    if inclusion is not None:
-        vertices = shapely.points(shapely.get_coordinates(sweep))
-        depth = float(np.max(shapely.distance(inclusion, vertices)))
-    for exclusion in exclusions:
-        overlap = sweep.intersection(exclusion)
-        if overlap.is_empty:
-            continue
-        xmin, ymin, xmax, ymax = overlap.bounds
-        gx, gy = np.meshgrid(np.arange(xmin, xmax + DEPTH_STEP_M, DEPTH_STEP_M),
-                             np.arange(ymin, ymax + DEPTH_STEP_M, DEPTH_STEP_M))  # fmt: skip
-        samples = shapely.points(np.concatenate([
-            np.stack([gx.ravel(), gy.ravel()], axis=1), shapely.get_coordinates(overlap)
-        ]))  # fmt: skip
-        inside = samples[shapely.contains(overlap, samples) | shapely.touches(overlap, samples)]
-        if len(inside):
-            depth = max(depth, float(np.max(shapely.distance(exclusion.boundary, inside))))
-    return depth
+def _contains(region: shapely.Geometry, polygons: np.ndarray, gap: np.ndarray) -> np.ndarray:
+    """Which ``polygons`` ``region`` contains with at least their ``gap`` to spare."""
+    inside = shapely.contains(region, polygons)
+    close = inside & (gap > 0)
+    if close.any():
+        inside[close] = shapely.distance(region.boundary, polygons[close]) >= gap[close]
+    return inside
 
 
-def _shape(zone: FenceZone, frame: LocalFrame) -> shapely.Geometry:
-    if zone.center_deg is not None:
-        north, east, _ = frame.to_ned(*zone.center_deg)
-        return shapely.Point(float(north), float(east)).buffer(
-            zone.radius_m, quad_segs=CIRCLE_SEGMENTS
-        )
-    lat, lon = np.array(zone.vertices_deg).T
-    ned = frame.to_ned(lat, lon)
-    return shapely.Polygon(ned[:, :2]).buffer(0)  # buffer(0): a valid polygon either way
+def _sampled_depth(exclusion: shapely.Geometry, footprints: shapely.Geometry) -> float:
+    """The deepest point of ``footprints`` in ``exclusion``, from its edge (the overlap's
+    vertices and a grid every :data:`DEPTH_STEP_M`: at most that much short)."""
+    overlap = footprints.intersection(exclusion)
+    if overlap.is_empty:
+        return 0.0
+    xmin, ymin, xmax, ymax = overlap.bounds
+    gx, gy = np.meshgrid(np.arange(xmin, xmax + DEPTH_STEP_M, DEPTH_STEP_M),
+                         np.arange(ymin, ymax + DEPTH_STEP_M, DEPTH_STEP_M))  # fmt: skip
+    samples = shapely.points(np.concatenate([
+        np.stack([gx.ravel(), gy.ravel()], axis=1), shapely.get_coordinates(overlap)
+    ]))  # fmt: skip
+    inside = samples[shapely.intersects(overlap, samples)]
+    return float(np.max(shapely.distance(exclusion.boundary, inside), initial=0.0))

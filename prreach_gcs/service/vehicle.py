@@ -350,6 +350,7 @@ class VehicleSession:
             risk=None if assessment is None else assessment.risk,
             threshold=self.arm_threshold,
             assessment_pending=self.assessing,
+            rejected_for=None if assessment is None else assessment.verdict_reason,
         )
         # Persist the decision before the vehicle can act on it: the record leads the deed.
         kind = EventKind.ARM_GRANTED if decision.granted else EventKind.ARM_DENIED

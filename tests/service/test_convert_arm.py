@@ -62,6 +62,9 @@ SHA = "a" * 64
          "not assessed"),
         ({"risk": None, "assessed_sha256": None, "assessment_pending": True}, False,
          DeniedReason.TIMEOUT, "in progress"),
+        ({"risk": 1e-5, "rejected_for": "reach set leaves the geofence: 1 window(s) leave it"},
+         False, DeniedReason.INVALID_WAYPOINT,
+         "^mission rejected: reach set leaves the geofence: 1 window"),
     ],
 )  # fmt: skip
 def test_arm_decision(kwargs, granted, reason, pattern):

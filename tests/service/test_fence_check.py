@@ -3,12 +3,17 @@ geofence of a QGroundControl ``.plan``."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
+import shapely
 
+from prreach_gcs.domain import Verdict
 from prreach_gcs.engine.hazard import GridMap
+from prreach_gcs.engine.reach import footprints, reach_operators
+from prreach_gcs.engine.zonotope import zonotope_polygon
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.link import FenceZone
 from prreach_gcs.mission import Command, Home, Mission, MissionItem, format_plan
@@ -100,7 +105,9 @@ def test_a_plans_geofence_is_read_and_checked(assessment):
     assert found.fence_breaches and found.to_dict()["fence_breaches"] == found.fence_breaches
     assert fence_line(found.fence_breaches).startswith("fence: ")
     assert "outside every inclusion zone" in fence_line(found.fence_breaches)
-    assert fence_line([]) == "fence: every reach-set footprint stays inside the geofence"
+    assert (
+        fence_line([]) == "fence: every risk step's reach-set footprint stays inside the geofence"
+    )
     document["geoFence"]["polygons"][0]["polygon"] = [[1.0, 2.0]]
     with pytest.raises(BadInputError, match="fewer than 3"):
         plan_fence(json.dumps(document))
@@ -108,3 +115,82 @@ def test_a_plans_geofence_is_read_and_checked(assessment):
         plan_fence('{"geoFence": {"circles": [{"radius": 3}]}}')
     assert plan_fence(format_plan(mission)) == []
     assert plan_fence("QGC WPL 110\n") == []  # a waypoint file named .plan
+
+
+def exact_footprints(found, cause):
+    """Every risk step's footprint of every window, computed afresh from the engine (each
+    window's own operators, every generator kept): ``(window, step, vertices)``."""
+    case = found.cases[cause]
+    D = case.model.A - case.model.B @ found.K_nominal
+    for index in range(case.n_windows):
+        conops = case.window(index).conops
+        shapes = footprints(reach_operators(D, case.model.Bw, conops), conops)
+        for step in range(conops.horizon + 1):
+            yield index, step, zonotope_polygon(shapes.centers[step], shapes.generators[step])
+
+
+def south_west_cut(reach_m: float) -> FenceZone:
+    """The wide square with its south-west corner cut off where ``-(north + east) / sqrt 2``
+    exceeds ``reach_m``."""
+    cut = reach_m * np.sqrt(2.0)
+    corners = [(300, -100), (300, 100), (-100, 100), (-100, 100 - cut), (100 - cut, -100)]
+    return FenceZone(True, vertices_deg=tuple(deg(n, e) for n, e in corners))
+
+
+def test_growth_between_the_kept_footprints_is_a_breach(assessment):
+    """Climbing at home, the footprints grow past the start box and shrink again within the
+    window (the closed loop contracts them only later): a fence edge 1 mm short of the
+    farthest south-west any step's footprint reaches is breached, at that step, and one 1 mm
+    beyond it is not.  (The hull of the start box, the halfway and the end footprints stops
+    3 cm short of that step.)"""
+    found, _ = assessment
+    reach, cause, window, step = max(
+        (float(-(v @ [1.0, 1.0]).min() / np.sqrt(2.0)), cause, w, s)
+        for cause in found.cases
+        for w, s, v in exact_footprints(found, cause)
+    )
+    assert 0 < step < found.plan.steps[window]  # neither end of its window
+    breaches = fence_breaches(found, [south_west_cut(reach - 1e-3)], FRAME)
+    (mine,) = [b for b in breaches if b.cause == cause.value and b.window == window]
+    assert mine.outside_m == pytest.approx(1e-3, abs=1e-6)
+    assert mine.time_s <= found.plan.start_time_s[window] + step * found.plan.period_s + 1e-9
+    assert fence_breaches(found, [south_west_cut(reach + 1e-3)], FRAME) == []
+
+
+@pytest.mark.parametrize("margin_m", [-1e-3, 1e-3])
+def test_an_exclusion_circle_is_exact_to_the_millimetre(assessment, margin_m):
+    """A 50 m circle east of the route whose edge is ``margin_m`` beyond (-: short of) the
+    nearest any step's footprint comes: entered when it reaches 1 mm past that, not when it
+    stops 1 mm short (an inscribed 64-gon is up to 6 cm inside a 50 m circle)."""
+    found, _ = assessment
+    centre = shapely.Point(100.0, 60.0)  # north, east
+    nearest = min(
+        centre.distance(shapely.Polygon(v))
+        for cause in found.cases
+        for _, _, v in exact_footprints(found, cause)
+    )
+    circle = FenceZone(False, center_deg=deg(100.0, 60.0), radius_m=nearest + margin_m)
+    breaches = fence_breaches(found, [circle], FRAME)
+    if margin_m < 0:
+        assert breaches == []
+    else:
+        assert breaches and max(b.outside_m for b in breaches) == pytest.approx(1e-3, abs=1e-6)
+
+
+def test_a_breach_rejects_the_mission_and_says_why(assessment):
+    found, _ = assessment
+    fresh = dataclasses.replace(found, fence_breaches=None, fence_reason=None)  # as assessed
+    assert fresh.verdict is Verdict.ACCEPT and fresh.verdict_reason is None
+    check_fence(fresh, [square(True, (-100, 300), (-3, 100))], FRAME)
+    document = fresh.to_dict()
+    assert fresh.verdict is Verdict.REJECT and document["verdict"] == "reject"
+    assert document["reason"].startswith("reach set leaves the geofence: ")
+    assert "outside every inclusion zone" in document["reason"]
+    check_fence(fresh, [square(True, (-100, 300), (-100, 100))], FRAME)  # a fence it keeps
+    assert fresh.fence_breaches == [] and fresh.verdict is Verdict.ACCEPT
+    assert fresh.to_dict()["reason"] is None
+    off_map = dataclasses.replace(fresh, reason="outside the hazard map")
+    check_fence(off_map, [square(True, (-100, 300), (-3, 100))], FRAME)
+    assert off_map.to_dict()["reason"].startswith(
+        "outside the hazard map; reach set leaves the geofence: "
+    )
