@@ -3,7 +3,8 @@
 Arming is granted only for the mission the vehicle holds now, assessed, not rejected for a
 reason of its own (its reach set leaves the map's data or the geofence), and within the
 service's current threshold (so lowering the threshold takes effect without a new
-assessment).  Denials carry a ``MAV_ARM_AUTH_DENIED_REASON`` for the COMMAND_ACK and a sentence for the operator.
+assessment).  Denials carry a ``MAV_ARM_AUTH_DENIED_REASON`` for the COMMAND_ACK and a
+sentence for the operator.
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ def test_parallel_generators_merge_into_the_same_polygon():
     # and a generator pointing the other way along x.
     x = np.array([[3.0, 0.0, 1e-4, -2.0, 0.0, 1e-21, 0.5], [0.0, 2.5, 0.0, 0.0, 0.0, 1e-3, 1e-19]])
     steps = np.stack([x, 0.5 * x])
-    merged, loss, gaps = coalesce_steps(steps)
+    merged, loss, _ = coalesce_steps(steps)
     assert merged.shape == (2, 2, 2)  # two directions left: x and y
     assert 0.0 <= loss <= COALESCE_RTOL
     np.testing.assert_allclose(zonotope_areas(merged), zonotope_areas(steps), rtol=1e-13)
@@ -31,8 +31,8 @@ def test_parallel_generators_merge_into_the_same_polygon():
 
 
 def test_the_gap_bounds_how_far_the_merged_footprint_is_from_the_original():
-    # Parallel to within 1e-10: merged when allowed, and the support functions (the Hausdorff distance of
-    # two convex sets is their largest difference) differ by at most the gap.
+    # Parallel to within 1e-10: merged when allowed, and the support functions (the Hausdorff
+    # distance of two convex sets is their largest difference) differ by at most the gap.
     x = np.array([[3.0, 2.0, 0.0, 1.5], [3e-10, -1e-10, 2.0, 0.0]])
     merged, _, (gap,) = coalesce_steps(x[None], rtol=1.0)  # ~1e-10 of the area lost
     assert merged.shape[-1] == 2 and 0.0 < gap < 1e-9
