@@ -18,6 +18,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from prreach_gcs.domain import Verdict
 from prreach_gcs.mission import format_plan
 from prreach_gcs.planning import SuggestSettings
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment
@@ -180,7 +181,7 @@ class SuggestionJobs:
             "risk_before": before,
             "risk_after": after.risk,
             "verdict": after.verdict.value,
-            "accepted": after.risk <= request.config.threshold,
+            "accepted": after.verdict is Verdict.ACCEPT,  # within the threshold, no reason
             "extra_distance_m": search["extra_distance_m"],
             "extra_time_s": search["extra_time_s"],
             "note": search["note"],

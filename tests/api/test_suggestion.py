@@ -72,11 +72,13 @@ def test_an_operator_gets_a_lower_risk_route_with_its_figures_and_plan(api):
         result = finished["result"]
         assert result["risk_before"] == original["risk"]
         assert result["risk_after"] < 0.5 * result["risk_before"]
-        assert result["accepted"] == (result["risk_after"] <= original["threshold"])
         assert result["verdict"] == ("accept" if result["accepted"] else "reject")
         assert result["extra_distance_m"] > 0 and result["extra_time_s"] > 0
         variant = acme.get(finished["links"]["suggested"]).json()
         assert variant["status"] == "done" and variant["risk"] == result["risk_after"]
+        # Its reach set still enters the exclusion circle at home: reject whatever the risk.
+        assert variant["reason"].startswith("reach set leaves the geofence: ")
+        assert not result["accepted"] and result["verdict"] == "reject"
         assert variant["id"] == result["assessment_id"] != original["id"]
         before = parse_plan(MISSION, source="original")
         after = parse_plan(json.dumps(result["plan"]), source="suggested")
