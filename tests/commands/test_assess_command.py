@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from prreach_gcs.cli import main
+from prreach_gcs.commands.assess import EXIT_REJECT
 from prreach_gcs.maps.registry import DATA_ENV
 from prreach_gcs.store import Verdict, create_store
 
@@ -130,11 +131,17 @@ def test_a_plans_geofence_is_checked_and_reported(tmp_path, capsys):
     path = tmp_path / "fenced.plan"
     path.write_text(json.dumps(plan))
     out = tmp_path / "fenced.json"
-    main(["assess", str(path), "--no-gains", "--json", str(out), *FAST])
+    assert main(["assess", str(path), "--no-gains", "--json", str(out), *FAST]) == EXIT_REJECT
     printed = capsys.readouterr().out
+    (verdict,) = [text for text in printed.splitlines() if text.startswith("success probability")]
+    assert ": REJECT (reach set leaves the geofence: " in verdict
+    assert "inside exclusion zone 0" in verdict
     (line,) = [text for text in printed.splitlines() if text.startswith("fence:")]
     # the whole 3 m circle is under the 5 m box: its centre is 3 m inside
     assert "the farthest 3.0 m, inside exclusion zone 0, leg 0 window 0" in line
-    breaches = json.loads(out.read_text())["fence_breaches"]
+    document = json.loads(out.read_text())
+    assert document["verdict"] == "reject"
+    assert document["reason"].startswith("reach set leaves the geofence: ")
+    breaches = document["fence_breaches"]
     assert breaches and {b["zone"] for b in breaches} == {"inside exclusion zone 0"}
     assert all(b["leg"] in (0, 1) and b["start_time_s"] < 10 for b in breaches)  # near home

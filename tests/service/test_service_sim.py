@@ -236,3 +236,10 @@ def test_the_assessment_reports_footprints_that_leave_the_vehicles_fence(running
     assert stored.result["fence_breaches"] == breaches
     (assessed,) = store.events(kinds=[EventKind.ASSESSED])
     assert assessed.details["fence_breaches"] == len(breaches)
+    # PX4 enforces the fence (GF_ACTION): the mission is rejected whatever its risk, and
+    # arming is denied for that reason.
+    assert stored.verdict is Verdict.REJECT and assessed.details["verdict"] == "reject"
+    assert stored.result["reason"].startswith("reach set leaves the geofence: ")
+    assert arm(operator, vehicle) != 0
+    (denied,) = store.events(kinds=[EventKind.ARM_DENIED])
+    assert denied.details["message"].startswith("mission rejected: reach set leaves the geofence")

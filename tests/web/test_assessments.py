@@ -81,6 +81,33 @@ def test_the_report_says_why_a_mission_off_the_map_is_rejected(dashboard, open_t
     expect(report.get_by_test_id("verdict-reason")).to_have_text("outside the hazard map")
 
 
+def test_the_report_says_why_a_mission_whose_reach_set_leaves_its_geofence_is_rejected(
+    dashboard, open_tab, tmp_path
+):
+    plan = json.loads((MISSIONS / "center_city_east_short_hop.plan").read_text())
+    home = plan["mission"]["plannedHomePosition"]
+    plan["geoFence"]["circles"] = [
+        {"circle": {"center": home[:2], "radius": 3.0}, "inclusion": False, "version": 1}
+    ]  # an exclusion zone where it takes off: the 5 m box covers it
+    fenced = tmp_path / "fenced.plan"
+    fenced.write_text(json.dumps(plan))
+    tab = open_tab(dashboard.url)
+    page = tab.login(dashboard.tokens["operator"], "#/assessments")
+    form = page.get_by_test_id("control-submit-assessment")
+    form.locator('input[name="mission"]').set_input_files(fenced)
+    form.locator('button[type="submit"]').click()
+    expect(page.get_by_test_id("submit-message")).to_contain_text("fenced.plan: assessment #")
+    (record,) = dashboard.store.assessments()
+    row = page.get_by_test_id(f"assessment-{record.id}")
+    expect(row).to_have_attribute("data-status", "done", timeout=120_000)
+    row.get_by_role("link", name=f"#{record.id}").click()
+    report = page.get_by_test_id("assessment-report")
+    expect(report.get_by_test_id("verdict")).to_have_text("reject")
+    reason = report.get_by_test_id("verdict-reason")
+    expect(reason).to_contain_text("reach set leaves the geofence: ")
+    expect(reason).to_contain_text("inside exclusion zone 0, leg 0 window 0")
+
+
 def test_a_bad_file_is_refused_with_its_reason(dashboard, open_tab, tmp_path):
     bad = tmp_path / "broken.plan"
     bad.write_text('{"fileType": "Plan", "mission": {"items": "nope"}}')
