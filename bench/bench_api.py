@@ -3,18 +3,18 @@
 Starts ``prreach-gcs serve --mavlink none --http 127.0.0.1:PORT`` on a fresh SQLite database in
 a subprocess (the load generator must not share the server's GIL), submits every sample mission
 through ``POST /api/v1/assessments`` and times each from POST to ``done``, seeds a few thousand
-events, then drives three routes at 1 and 32 concurrent clients (asyncio + httpx keep-alive
-connections): ``/healthz`` (the baseline), a stored assessment (``GET /api/v1/assessments/{id}``,
-its whole result document) and a list query (``GET /api/v1/events?vehicle_id=..&limit=50``).
-Each cell is bounded by a request count and a time limit, and reports the server process's CPU
-time per request (all its threads): on a shared machine the latencies are the machine's, the
-CPU per request is the API's.
+events, then drives three routes at 1 and 32 concurrent keep-alive clients (``wrk`` when it is
+on PATH, else asyncio + httpx: ``bench/loadgen.py``): ``/healthz`` (the baseline), a stored
+assessment (``GET /api/v1/assessments/{id}``, its whole result document) and a list query
+(``GET /api/v1/events?vehicle_id=..&limit=50``).  Each cell is bounded by a request count and
+a time limit, and reports the server process's CPU time per request (all its threads): on a
+shared machine the latencies are the machine's, the CPU per request is the API's.
 
 ``--response N`` then measures what API load does to the hazard response: the simulator, the
 ground service and the API in this process (as ``serve`` runs them), ``N`` wind onsets to a
-verified gain set (``bench_response.trial``) without load and again while a subprocess drives
-the API with 32 clients.  Prints tables and writes ``bench/results/api.json``.  Run from the
-project root:
+verified gain set (``bench_response.trial``) without load and again while the same load
+generator drives the API with 32 clients; both medians and their ratio, in the same run.
+Prints tables and writes ``bench/results/api.json``.  Run from the project root:
 
     python bench/bench_api.py [--requests 2000] [--seconds 20] [--missions a.plan ...]
                               [--response 10]
@@ -23,8 +23,6 @@ project root:
 from __future__ import annotations
 
 import argparse
-import asyncio
-import contextlib
 import json
 import os
 import platform
@@ -36,9 +34,9 @@ import time
 from pathlib import Path
 
 import httpx
-import numpy as np
 import psutil
 from bench_response import HOME, MISSION, SERVICE_SYSID, trial  # scripts run from bench/
+from loadgen import GENERATOR, background_load, drive
 from timing import stats
 
 from prreach_gcs.api import create_app
@@ -110,64 +108,6 @@ def post_to_done(client: httpx.Client, path: Path, timeout_s: float) -> dict:
             "verdict": None, "post_to_done_s": None}  # fmt: skip
 
 
-async def drive(url: str, headers: dict, clients: int, requests: int, seconds: float) -> dict:
-    """``requests`` GETs of ``url`` by ``clients`` concurrent keep-alive clients (or until
-    ``seconds`` have passed): latencies and throughput."""
-    latencies: list[float] = []
-    errors = 0
-    deadline = time.monotonic() + seconds
-    limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)
-    async with httpx.AsyncClient(headers=headers, limits=limits, timeout=30) as client:
-        remaining = requests
-
-        async def worker() -> None:
-            nonlocal remaining, errors
-            while remaining > 0 and time.monotonic() < deadline:
-                remaining -= 1
-                started = time.perf_counter()
-                try:
-                    response = await client.get(url)
-                except httpx.TransportError:  # a dropped connection counts, and is retried
-                    errors += 1
-                    continue
-                latencies.append(time.perf_counter() - started)
-                errors += response.status_code != 200
-
-        await client.get(url)  # warm the connection and the route
-        started = time.perf_counter()
-        await asyncio.gather(*(worker() for _ in range(clients)))
-        wall_s = time.perf_counter() - started
-    ms = np.asarray(latencies) * 1e3
-    return {
-        "clients": clients,
-        "n": len(latencies),
-        "errors": errors,
-        "requests_per_s": len(latencies) / wall_s,
-        "p50_ms": float(np.percentile(ms, 50)),
-        "p99_ms": float(np.percentile(ms, 99)),
-    }
-
-
-def generate_load(urls: list[str], token: str, clients: int, seconds: float) -> None:
-    """Drive ``urls`` round robin with ``clients`` clients for ``seconds`` (a subprocess)."""
-
-    async def run() -> None:
-        headers = {"Authorization": f"Bearer {token}"}
-        deadline = time.monotonic() + seconds
-        async with httpx.AsyncClient(headers=headers, timeout=30) as client:
-
-            async def worker(offset: int) -> None:
-                n = offset
-                while time.monotonic() < deadline:
-                    with contextlib.suppress(httpx.TransportError):
-                        await client.get(urls[n % len(urls)])
-                    n += 1
-
-            await asyncio.gather(*(worker(i) for i in range(clients)))
-
-    asyncio.run(run())
-
-
 def response_under_load(trials: int, clients: int) -> dict:
     """Wind onset -> verified gain set, without and with API load on the same process."""
     sys.setswitchinterval(SWITCH_INTERVAL_S)  # as ``prreach-gcs serve`` does
@@ -202,14 +142,9 @@ def response_under_load(trials: int, clients: int) -> dict:
                 f"{api.url}/api/v1/vehicles/{session.vehicle_id}",
             ]
             idle = [trial(Cause.WIND, session, params, commands)[0] for _ in range(trials)]
-            load = subprocess.Popen([sys.executable, __file__, "--generate", token,
-                                     str(clients), "3600", *urls])  # fmt: skip
-            try:
+            with background_load(urls, token, clients):
                 time.sleep(2.0)  # the load is on
                 loaded = [trial(Cause.WIND, session, params, commands)[0] for _ in range(trials)]
-            finally:
-                load.terminate()
-                load.wait(30)
         finally:
             link.close()
             api.stop()
@@ -248,12 +183,7 @@ def main() -> int:
     parser.add_argument("--mission-timeout", type=float, default=600.0)
     parser.add_argument("--response", type=int, default=0, metavar="N",
                         help="N wind responses without and with API load (0: skip)")  # fmt: skip
-    parser.add_argument("--generate", nargs="+", help=argparse.SUPPRESS)  # the load subprocess
     args = parser.parse_args()
-    if args.generate:
-        token, clients, seconds, *urls = args.generate
-        generate_load(urls, token, int(clients), float(seconds))
-        return 0
     with tempfile.TemporaryDirectory() as tmp:
         db = f"sqlite:///{tmp}/bench.db"
         store = create_store(db)
@@ -277,12 +207,11 @@ def main() -> int:
                 "stored assessment": f"{base}/api/v1/assessments/{done[0]['id']}",
                 "list query": f"{base}/api/v1/events?vehicle_id={vehicle.id}&limit=50",
             }
-            headers = {"Authorization": f"Bearer {regulator}"}
             served = psutil.Process(server.pid)
             load = {
                 route: [
-                    with_server_cpu(served, lambda url=url, clients=clients: asyncio.run(
-                        drive(url, headers, clients, args.requests, args.seconds)))
+                    with_server_cpu(served, lambda url=url, clients=clients: drive(
+                        url, regulator, clients, args.requests, args.seconds))
                     for clients in CONCURRENCY
                 ]
                 for route, url in routes.items()
@@ -297,6 +226,7 @@ def main() -> int:
             "stored assessment p99 ms at 32 clients": 20,
             "hazard response median under API load / without": 1.10,
         },
+        "load_generator": GENERATOR,
         "machine": platform.platform(),
         "load_average_at_end": os.getloadavg(),
         "seeded_events": SEEDED_EVENTS,
@@ -305,6 +235,7 @@ def main() -> int:
         "response_under_load": response,
     }
     baseline = {row["clients"]: row for row in load["/healthz"]}
+    print(f"load generator: {GENERATOR}; load average {os.getloadavg()[0]:.1f} at the end")
     print(f"{'route':>18} {'clients':>7} {'n':>6} {'errors':>6} {'req/s':>8} {'p50 ms':>8} "
           f"{'p99 ms':>8} {'vs /healthz req/s':>18} {'server CPU ms/req':>18}")  # fmt: skip
     for route, rows in load.items():

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import asyncio
 import threading
 import time
 from collections.abc import Callable, Sequence
 
+import anyio.to_thread
 import uvicorn
 from fastapi import FastAPI
 
@@ -24,6 +26,11 @@ from prreach_gcs.store import Store
 __all__ = ["DEFAULT_HTTP", "ApiServer", "parse_address", "service_api"]
 
 DEFAULT_HTTP = "127.0.0.1:8000"
+# The API loop's worker threads (sync routes, to_thread calls); anyio's default is 40.  Their
+# work is short database reads under one GIL on a few cores: past a handful of threads, 32
+# concurrent requests only thrash the GIL and overflow the connection pool (5 + 10), each
+# overflow a new connection; the rest wait on the loop, where waiting costs nothing.
+WORKER_THREADS = 4
 
 
 def parse_address(text: str) -> tuple[str, int]:
@@ -59,8 +66,17 @@ class ApiServer:
             timeout_graceful_shutdown=2,
         )
         self._server = uvicorn.Server(config)
-        self._thread = threading.Thread(target=self._server.run, name="http", daemon=True)
+        self._thread = threading.Thread(target=self._run, name="http", daemon=True)
         self.host, self._on_start, self._on_stop = host, on_start, on_stop
+
+    def _run(self) -> None:
+        # uvicorn.Server.run, with the loop's thread limiter set before the first request.
+        with asyncio.Runner(loop_factory=self._server.config.get_loop_factory()) as runner:
+            runner.run(self._serve())
+
+    async def _serve(self) -> None:
+        anyio.to_thread.current_default_thread_limiter().total_tokens = WORKER_THREADS
+        await self._server.serve()
 
     def start(self, timeout_s: float = 15.0) -> ApiServer:
         for begin in self._on_start:

@@ -195,6 +195,8 @@ class Assessment(Base):
     verdict: Mapped[Verdict | None] = mapped_column(enum_column(Verdict))
     engine_version: Mapped[str | None] = mapped_column(String(64))
     result: Mapped[dict[str, Any] | None] = mapped_column(JSONType)
+    # The document's ``reason``, its own column so reads need not parse the document.
+    reason: Mapped[str | None] = mapped_column(Text)
     risks: Mapped[list[AssessmentRisk]] = relationship(
         back_populates="assessment",
         cascade="all, delete-orphan",

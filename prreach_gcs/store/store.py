@@ -219,6 +219,7 @@ class Store:
             verdict=Verdict(verdict),
             engine_version=engine_version,
             result=result,
+            reason=result.get("reason"),
             risks=[
                 AssessmentRisk(
                     leg=row.leg, cause=row.cause, outcome=row.outcome, risk=float(row.risk)

@@ -98,6 +98,7 @@ def complete_assessment(
         record.risk, record.success_probability = float(risk), float(success_probability)
         record.verdict, record.engine_version = Verdict(verdict), engine_version
         record.result, record.status = result, AssessmentStatus.DONE
+        record.reason = result.get("reason")
         record.risks = [
             AssessmentRisk(leg=row.leg, cause=row.cause, outcome=row.outcome, risk=float(row.risk))
             for row in risks

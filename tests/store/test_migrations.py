@@ -77,7 +77,8 @@ def insert_records(engine: Engine, tables: MetaData) -> None:
                              engine_version="0.1.0", result={"legs": [{"risk": 0.004}]})),
         ("assessments", dict(id=2, mission_id=2, vehicle_id=None, created_at=NOW, risk=0.5,
                              success_probability=0.5, threshold=0.001, verdict="reject",
-                             engine_version="0.1.0", result={"legs": []})),
+                             engine_version="0.1.0",
+                             result={"legs": [], "reason": "outside the hazard map"})),
         ("assessment_risks", dict(id=1, assessment_id=1, leg=0, cause="wind",
                                   outcome="person", risk=0.004)),
         ("assessment_risks", dict(id=2, assessment_id=1, leg=None, cause="rotor",
@@ -111,6 +112,15 @@ def snapshot(engine: Engine, tables: MetaData) -> dict[str, list[tuple]]:
             ]
             for name, table in tables.tables.items()
         }
+
+
+def reasons(engine: Engine) -> list[tuple]:
+    """``(id, reason)`` of every assessment, by id (the column revision 0005 added)."""
+    assessments = reflect(engine).tables["assessments"]
+    with engine.connect() as connection:
+        _enter_schema(connection)
+        query = select(assessments.c.id, assessments.c.reason).order_by(assessments.c.id)
+        return [tuple(row) for row in connection.execute(query)]
 
 
 def test_an_empty_database_migrates_to_exactly_the_models(empty_database):
@@ -156,6 +166,7 @@ def test_a_pre_migration_database_with_records_upgrades_and_loses_none(empty_dat
         assert upgrade(engine) == head_revision()
         assert snapshot(engine, old_tables) == before
         assert schema_differences(engine, Base.metadata) == []
+        assert reasons(engine) == [(1, None), (2, "outside the hazard map")]  # backfilled
     finally:
         engine.dispose()
 
