@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
+from typing import Any
+
+from sqlalchemy import Row
 
 from prreach_gcs.api.schemas import (
     API_PREFIX,
@@ -133,7 +135,7 @@ def flight_view(flight: Flight) -> FlightPublic:
     )
 
 
-def gain_set_summary(gain_set: GainSet) -> GainSetSummary:
+def gain_set_summary(gain_set: GainSet | Row[Any]) -> GainSetSummary:
     return GainSetSummary.model_validate(_gain_set_fields(gain_set))
 
 
@@ -141,7 +143,8 @@ def gain_set_detail(gain_set: GainSet) -> GainSetDetail:
     return GainSetDetail.model_validate({**_gain_set_fields(gain_set), "matrix": gain_set.matrix})
 
 
-def _gain_set_fields(gain_set: GainSet) -> dict[str, object]:
+def _gain_set_fields(gain_set: GainSet | Row[Any]) -> dict[str, object]:
+    # An ORM object or a Core row of its table (as assessment_record reads them).
     return {
         "id": gain_set.id,
         "origin": gain_set.origin.value,
@@ -171,11 +174,11 @@ def assessment_detail_json(record: queries.AssessmentRecord) -> bytes:
         {
             **_assessment_fields(assessment),
             "error": assessment.error,
-            "reason": _reason(record.result_json),
+            "reason": assessment.reason,
             "engine_version": assessment.engine_version,
             "risks": [
                 RiskRowPublic(leg=r.leg, cause=r.cause, outcome=r.outcome, risk=r.risk)
-                for r in assessment.risks
+                for r in record.risks
             ],
             "gain_sets": [gain_set_summary(g) for g in record.gain_sets],
             "result": None,
@@ -187,12 +190,7 @@ def assessment_detail_json(record: queries.AssessmentRecord) -> bytes:
     return fields[:-1] + b',"result":' + result + b"}"
 
 
-def _reason(result_json: str | None) -> str | None:
-    # The one field the detail takes from the document (parsed, not re-encoded).
-    return None if result_json is None else json.loads(result_json).get("reason")
-
-
-def _assessment_fields(assessment: Assessment) -> dict[str, object]:
+def _assessment_fields(assessment: Assessment | Row[Any]) -> dict[str, object]:
     base = f"{API_PREFIX}/assessments/{assessment.id}"
     return {
         "id": assessment.id,

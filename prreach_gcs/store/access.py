@@ -14,7 +14,7 @@ from datetime import datetime, timedelta
 from enum import StrEnum
 from typing import Any
 
-from sqlalchemy import ForeignKey, Integer, String, select
+from sqlalchemy import ForeignKey, Integer, String, bindparam, select
 from sqlalchemy.orm import Mapped, mapped_column
 
 from prreach_gcs.store.models import Base, JSONType, UTCDateTime, Vehicle, enum_column, utc_now
@@ -121,11 +121,18 @@ def create_token(
     return token, value
 
 
+# Built once: a statement's cache key is computed per statement object, bound values aside.
+_BY_HASH = select(ApiToken.__table__).where(ApiToken.token_sha256 == bindparam("sha256"))
+
+
 def authenticate(store: Store, value: str, *, now: datetime | None = None) -> ApiToken | None:
-    """The active token whose value is ``value``, else ``None`` (unknown, expired, revoked)."""
-    with store.read() as session:
-        query = select(ApiToken).where(ApiToken.token_sha256 == hash_token(value))
-        token = session.scalars(query).one_or_none()
+    """The active token whose value is ``value``, else ``None`` (unknown, expired, revoked).
+
+    Every request asks the database (a revocation by any process applies to the next
+    request), in one Core statement: no session, no identity map."""
+    with store.reading() as connection:
+        row = connection.execute(_BY_HASH, {"sha256": hash_token(value)}).one_or_none()
+    token = None if row is None else ApiToken(**row._mapping)  # detached, as store reads are
     return token if token is not None and token.active(now or utc_now()) else None
 
 

@@ -14,13 +14,23 @@ from datetime import datetime
 from typing import Any, Generic, TypeVar, cast
 
 import sqlalchemy as sa
-from sqlalchemy import ColumnElement, Select, Text, exists, func, or_, select, text
-from sqlalchemy.orm import defer
+from sqlalchemy import (
+    ColumnElement,
+    Select,
+    Text,
+    bindparam,
+    exists,
+    func,
+    or_,
+    select,
+    text,
+)
 
 from prreach_gcs.store.access import AuditEntry
 from prreach_gcs.store.models import (
     Assessment,
     AssessmentBatch,
+    AssessmentRisk,
     AssessmentStatus,
     Base,
     Event,
@@ -140,30 +150,53 @@ def _not_found(model: type[Base], row_id: int) -> NotFoundError:
 
 @dataclass(frozen=True)
 class AssessmentRecord:
-    """An assessment as its detail view shows it: the row (its risks loaded, its document
-    not parsed), its gain sets, whether its artifacts are stored, and the document's JSON
-    text as stored (served as is: parsing and re-encoding it was most of a read's cost)."""
+    """An assessment as its detail view shows it, as Core rows (named as the models'
+    attributes): the assessment without its document, its risk rows, its gain sets without
+    their matrices, whether its artifacts are stored, and the document's JSON text as stored
+    (served as is: parsing and re-encoding it was most of a read's cost)."""
 
-    assessment: Assessment
-    gain_sets: list[GainSet]
+    assessment: sa.Row[Any]
+    risks: list[sa.Row[Any]]
+    gain_sets: list[sa.Row[Any]]
     artifacts_ready: bool
     result_json: str | None
 
 
+def _columns(model: type[Base], *left_out: str) -> list[sa.ColumnElement[Any]]:
+    return [column for column in model.__table__.c if column.name not in left_out]
+
+
+# The detail's statements, built once (a statement's cache key is computed per statement
+# object); ``assessment_id`` is bound at execution.
+_ASSESSMENT_ID: sa.BindParameter[int] = bindparam("assessment_id")
+_DETAIL = select(
+    *_columns(Assessment, "result", "options"),
+    sa.cast(Assessment.result, Text).label("result_json"),
+    exists().where(AssessmentArtifacts.assessment_id == Assessment.id).label("artifacts_ready"),
+).where(Assessment.id == _ASSESSMENT_ID)
+_RISKS = (
+    select(*_columns(AssessmentRisk, "id", "assessment_id"))
+    .where(AssessmentRisk.assessment_id == _ASSESSMENT_ID)
+    .order_by(AssessmentRisk.id)
+)
+_GAIN_SETS = (
+    select(*_columns(GainSet, "matrix"))
+    .where(GainSet.assessment_id == _ASSESSMENT_ID)
+    .order_by(GainSet.id)
+)
+
+
 def assessment_record(store: Store, assessment_id: int, scope: Scope) -> AssessmentRecord:
-    """Assessment ``assessment_id`` if ``scope`` may see it (else :class:`NotFoundError`),
-    in one read transaction of three statements."""
-    stored = exists().where(AssessmentArtifacts.assessment_id == Assessment.id)
-    columns = select(Assessment, sa.cast(Assessment.result, Text), stored)
-    query = scoped(cast(Any, columns.options(defer(Assessment.result))), Assessment, scope)
-    gain_sets = select(GainSet).where(GainSet.assessment_id == assessment_id)
-    with store.read() as session:
-        row = session.execute(query.where(Assessment.id == assessment_id)).one_or_none()
+    """Assessment ``assessment_id`` if ``scope`` may see it (else :class:`NotFoundError`):
+    three Core statements in one read transaction."""
+    bound = {"assessment_id": assessment_id}
+    with store.reading() as connection:
+        row = connection.execute(scoped(_DETAIL, Assessment, scope), bound).one_or_none()
         if row is None:
             raise _not_found(Assessment, assessment_id)
-        found = list(session.scalars(gain_sets.order_by(GainSet.id)))
-    assessment: Assessment = row[0]
-    return AssessmentRecord(assessment, found, bool(row[2]), row[1])
+        risks = list(connection.execute(_RISKS, bound))
+        gain_sets = list(connection.execute(_GAIN_SETS, bound))
+    return AssessmentRecord(row, risks, gain_sets, bool(row.artifacts_ready), row.result_json)
 
 
 def list_page(

@@ -21,7 +21,7 @@ from datetime import datetime
 from typing import Any, TypeVar
 
 import numpy as np
-from sqlalchemy import Engine, Select, func, select, update
+from sqlalchemy import Connection, Engine, Select, func, select, update
 from sqlalchemy.engine import make_url
 from sqlalchemy.exc import ArgumentError, InterfaceError, NoSuchModuleError, OperationalError
 from sqlalchemy.orm import Session, sessionmaker
@@ -142,6 +142,15 @@ class Store:
         with self._sessions.begin() as session:
             session.connection(execution_options={READ_ONLY: True})
             yield session
+
+    @contextmanager
+    def reading(self) -> Iterator[Connection]:
+        """A connection in a read-only transaction for Core queries: rows, not ORM objects
+        (the API's per-request reads cost a fraction of a session's)."""
+        with self.engine.connect() as connection:
+            connection.execution_options(**{READ_ONLY: True})
+            with connection.begin():
+                yield connection
 
     # -- vehicles -------------------------------------------------------------------------
     def upsert_vehicle(

@@ -14,7 +14,7 @@ import anyio
 from fastapi import APIRouter, Query, Request, Response
 
 from prreach_gcs.api.deps import Caller, OperatorCaller, QueueDep, Reader, StoreDep
-from prreach_gcs.api.params import IdFilter, RecordId, WindowDep, page_of
+from prreach_gcs.api.params import IdFilter, RecordId, WindowDep, listed
 from prreach_gcs.api.problems import ProblemError
 from prreach_gcs.api.schemas import (
     API_PREFIX,
@@ -31,7 +31,7 @@ from prreach_gcs.service.jobs import (
     make_request,
 )
 from prreach_gcs.store import Assessment, AssessmentStatus, Store, Verdict
-from prreach_gcs.store.queries import assessment_record, find, list_page
+from prreach_gcs.store.queries import assessment_record, find
 from prreach_gcs.store.submissions import AssessmentArtifacts, artifacts
 
 router = APIRouter(prefix="/assessments", tags=["assessments"])
@@ -60,17 +60,10 @@ def list_assessments(
     verdict: Verdict | None = None,
     status: AssessmentStatus | None = None,
 ) -> Page[AssessmentSummary]:
-    page = list_page(
-        store,
-        Assessment,
-        caller.scope,
-        window,
-        operator=operator,
-        vehicle_id=vehicle_id,
-        verdict=verdict,
-        status=status,
-    )
-    return page_of(page, assessment_summary)
+    return listed(
+        store, Assessment, caller, window, assessment_summary, operator=operator,
+        vehicle_id=vehicle_id, verdict=verdict, status=status,
+    )  # fmt: skip
 
 
 @router.post(

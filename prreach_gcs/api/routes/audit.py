@@ -5,10 +5,9 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from prreach_gcs.api.deps import AuditReader, StoreDep
-from prreach_gcs.api.params import WindowDep, page_of
+from prreach_gcs.api.params import WindowDep, listed
 from prreach_gcs.api.schemas import AuditEntryPublic, Page
 from prreach_gcs.store import AuditEntry
-from prreach_gcs.store.queries import list_page
 
 router = APIRouter(prefix="/audit", tags=["audit"])
 
@@ -20,11 +19,5 @@ def list_audit(
     window: WindowDep,
     operator: str | None = None,
 ) -> Page[AuditEntryPublic]:
-    page = list_page(
-        store,
-        AuditEntry,
-        caller.scope,
-        window,
-        operator=operator,
-    )
-    return page_of(page, AuditEntryPublic.model_validate)
+    return listed(store, AuditEntry, caller, window, AuditEntryPublic.model_validate,
+                  operator=operator)  # fmt: skip

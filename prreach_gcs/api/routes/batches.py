@@ -17,12 +17,12 @@ from fastapi import APIRouter, Query, Request, Response
 from pydantic import Field
 
 from prreach_gcs.api.deps import BatchesDep, OperatorCaller, Reader, StoreDep
-from prreach_gcs.api.params import RecordId, WindowDep, page_of
+from prreach_gcs.api.params import RecordId, WindowDep, listed
 from prreach_gcs.api.schemas import API_PREFIX, Page, Schema
 from prreach_gcs.mission import DEFAULT_CRUISE_SPEED_M_S
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.store import AssessmentBatch, AssessmentStatus
-from prreach_gcs.store.queries import find, list_page
+from prreach_gcs.store.queries import find
 
 router = APIRouter(prefix="/assessment-batches", tags=["assessment batches"])
 
@@ -95,8 +95,10 @@ def list_batches(
     window: WindowDep,
     operator: Annotated[str | None, Query(description="submitted by this organisation")] = None,
 ) -> Page[BatchSummary]:
-    page = list_page(store, AssessmentBatch, caller.scope, window, operator=operator)
-    return page_of(page, lambda batch: BatchSummary.model_validate(_fields(batch)))
+    return listed(
+        store, AssessmentBatch, caller, window,
+        lambda batch: BatchSummary.model_validate(_fields(batch)), operator=operator,
+    )  # fmt: skip
 
 
 @router.post(

@@ -5,11 +5,11 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from prreach_gcs.api.deps import Reader, StoreDep
-from prreach_gcs.api.params import IdFilter, RecordId, WindowDep, page_of
+from prreach_gcs.api.params import IdFilter, RecordId, WindowDep, listed
 from prreach_gcs.api.schemas import FlightPublic, Page
 from prreach_gcs.api.views import flight_view
 from prreach_gcs.store import Flight
-from prreach_gcs.store.queries import find, list_page
+from prreach_gcs.store.queries import find
 
 router = APIRouter(prefix="/flights", tags=["flights"])
 
@@ -22,15 +22,9 @@ def list_flights(
     vehicle_id: IdFilter = None,
     operator: str | None = None,
 ) -> Page[FlightPublic]:
-    page = list_page(
-        store,
-        Flight,
-        caller.scope,
-        window,
-        vehicle_id=vehicle_id,
-        operator=operator,
+    return listed(
+        store, Flight, caller, window, flight_view, vehicle_id=vehicle_id, operator=operator
     )
-    return page_of(page, flight_view)
 
 
 @router.get("/{flight_id}", summary="A flight")
