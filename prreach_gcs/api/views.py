@@ -170,20 +170,20 @@ def assessment_detail_json(record: queries.AssessmentRecord) -> bytes:
     """The :class:`AssessmentDetail` of ``record`` as JSON, its ``result`` document spliced
     in as stored (it is JSON already)."""
     assessment = record.assessment
-    detail = AssessmentDetail.model_validate(
-        {
-            **_assessment_fields(assessment),
-            "error": assessment.error,
-            "reason": assessment.reason,
-            "engine_version": assessment.engine_version,
-            "risks": [
-                RiskRowPublic(leg=r.leg, cause=r.cause, outcome=r.outcome, risk=r.risk)
-                for r in record.risks
-            ],
-            "gain_sets": [gain_set_summary(g) for g in record.gain_sets],
-            "result": None,
-            "artifacts_ready": record.artifacts_ready,
-        }
+    # Built from the store's rows, whose types are the schema's: constructed, not validated
+    # (validation was half the cost of a read; the schemathesis test checks what is served).
+    detail = AssessmentDetail.model_construct(
+        **_assessment_fields(assessment),
+        error=assessment.error,
+        reason=assessment.reason,
+        engine_version=assessment.engine_version,
+        risks=[
+            RiskRowPublic.model_construct(leg=r.leg, cause=r.cause, outcome=r.outcome, risk=r.risk)
+            for r in record.risks
+        ],
+        gain_sets=[GainSetSummary.model_construct(**_gain_set_fields(g)) for g in record.gain_sets],
+        result=None,
+        artifacts_ready=record.artifacts_ready,
     )
     fields = detail.model_dump_json(exclude={"result"}).encode()
     result = b"null" if record.result_json is None else record.result_json.encode()

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import logging
+import subprocess
+import sys
 import time
 
 import pytest
@@ -61,6 +63,31 @@ def test_revocation_takes_effect_at_once(api):
     assert response.status_code == 401
     assert response.headers["www-authenticate"].startswith("Bearer")
     assert response.headers["content-type"] == "application/problem+json"
+
+
+# Another process (``prreach-gcs token revoke`` on the same database): the lookup caches nothing.
+REVOKE = """
+import sys
+from prreach_gcs.store import Store, make_engine
+from prreach_gcs.store.access import revoke_token
+url, schema, name = sys.argv[1:]
+engine = make_engine(url, schema=schema or None)
+revoke_token(Store(engine), name)
+engine.dispose()
+"""
+
+
+def test_a_revocation_by_another_process_takes_effect_on_the_next_request(api):
+    token = api.token("regulator")
+    engine = api.store.engine
+    url = engine.url.render_as_string(hide_password=False)
+    schema = (engine.get_execution_options().get("schema_translate_map") or {}).get(None)
+    with api.client(token) as client:
+        for _ in range(3):  # the token has been looked up, and accepted, before
+            assert client.get("/api/v1/vehicles").status_code == 200
+        subprocess.run([sys.executable, "-c", REVOKE, url, schema or "", _name_of(api, token)],
+                       check=True, timeout=120)  # fmt: skip
+        assert client.get("/api/v1/vehicles").status_code == 401
 
 
 def test_a_revoked_token_ends_its_event_stream(api):
