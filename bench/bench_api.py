@@ -71,7 +71,7 @@ def start_server(db: str, port: int, log: Path) -> subprocess.Popen:
                "--http", f"127.0.0.1:{port}", "--db", db]  # fmt: skip
     with open(log, "wb") as out:
         server = subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT)
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + 180  # a loaded shared machine takes a minute
     while time.monotonic() < deadline:
         try:
             if httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=1).status_code == 200:
