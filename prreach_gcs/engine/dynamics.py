@@ -43,6 +43,7 @@ __all__ = [
     "WindModel",
     "continuous_model",
     "discrete_model",
+    "discretize",
     "lqr_gain",
     "spectral_radius",
 ]
@@ -122,9 +123,13 @@ def discrete_model(
     Inputs and disturbances are held constant over each step, so one matrix exponential of the
     augmented system gives ``A_d``, ``B_d`` and ``B_w,d`` exactly.
     """
+    return discretize(continuous_model(cause, params), dt)
+
+
+def discretize(model: LinearModel, dt: float = MODEL_DT_S) -> LinearModel:
+    """Zero-order hold of a continuous ``model`` at ``dt`` seconds (see :func:`discrete_model`)."""
     if not np.isfinite(dt) or dt <= 0:
         raise ArgumentError(f"dt must be a positive number of seconds, got {dt!r}")
-    model = continuous_model(cause, params)
     n, m, q = N_STATES, N_INPUTS, N_DISTURBANCES
     augmented = np.zeros((n + m + q, n + m + q))
     augmented[:n, :n] = model.A

@@ -181,6 +181,11 @@ def _gain_sets(
         within = check_windows(flown, calm, K_nom, hazard_map)
         for (cause, (worst, solution)), fraction in zip(solved.items(), within, strict=True):
             case = cases[cause]
+            headroom = case.rotor_headroom_n(solution.K, worst)
+            message = solution.explain()
+            if headroom is not None and headroom < 0:
+                message += (f"; a rotor saturates ({headroom:.3g} N of headroom): the linear "
+                            "reach set is not the flight's, so not verified")  # fmt: skip
             out[cause, outcome] = OfflineGainSet(
                 cause=cause,
                 outcome=outcome,
@@ -188,10 +193,11 @@ def _gain_sets(
                 claim=solution.claim,
                 window=worst,
                 solve_time_s=solution.solve_time_s,
-                message=solution.explain(),
+                message=message,
                 risk_nominal_gains=_risk(case, nominal[cause][outcome]),
                 risk=_risk(case, case.totals(solution.K, hazard_map)),
                 windows_within_nominal=fraction,
+                rotor_headroom_n=headroom,
             )
     return [out[cause, outcome] for cause in cases for outcome in maps]
 

@@ -12,6 +12,7 @@ from prreach_gcs.domain import (
     Outcome,
     loss_of_control_per_step,
 )
+from prreach_gcs.engine.cause_models import HAZARD_MODELS, HazardModelName
 from prreach_gcs.engine.dynamics import PAPER_WIND, Cause
 from prreach_gcs.engine.reach import MAX_HORIZON
 from prreach_gcs.service.errors import BadInputError
@@ -58,6 +59,9 @@ class AssessmentConfig:
     position_uncertainty_m: float = 5.0  # half-width of the (x, y) box at each window start
     loss_of_control_per_h: float = LOSS_OF_CONTROL_PER_H  # with a cause present; per airframe
     wind_m_s: tuple[float, float] = PAPER_WIND  # (north, east) for the wind cause
+    # What each cause does (engine.cause_models): "uniform" is the paper's, "city" the sourced
+    # one (GPS glitch, deficient rotor with saturation, Dryden gusts), see docs/engine.md.
+    hazard_model: HazardModelName = "uniform"
     causes: tuple[Cause, ...] = HAZARD_CAUSES
     primary_outcome: Outcome = Outcome.PERSON  # whose gain set is flown when a cause appears
     solve_gains: bool = True
@@ -68,6 +72,10 @@ class AssessmentConfig:
             raise BadInputError(f"risk threshold must be in (0, 1), got {self.threshold}")
         if self.period_steps < 1 or self.horizon < 1:
             raise BadInputError(f"period_steps and horizon must be >= 1, got {self}")
+        if self.hazard_model not in HAZARD_MODELS:
+            raise BadInputError(
+                f"unknown hazard model {self.hazard_model!r}; choose {', '.join(HAZARD_MODELS)}"
+            )
         if not self.loss_of_control_per_h > 0:
             raise BadInputError(f"loss-of-control rate must be positive, got {self}")
         check_limit("position uncertainty", self.position_uncertainty_m, MAX_UNCERTAINTY_M, "m")

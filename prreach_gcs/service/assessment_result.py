@@ -46,11 +46,16 @@ class OfflineGainSet:
     risk_nominal_gains: float  # mission risk of this cause and outcome with K_nom
     risk: float  # ... with K (exact integration, re-checked on every window)
     windows_within_nominal: float  # fraction of windows no riskier than a hazard-free flight
+    # Least rotor-command margin to saturation over the window solved (None: the hazard
+    # model has no rotor limits); the linear reach set is the flight's only when >= 0.
+    rotor_headroom_n: float | None = None
 
     @property
     def verified(self) -> bool:
-        """Every exact step risk of the window solved meets its threshold, stable."""
-        return self.claim is Claim.MEETS_THRESHOLDS
+        """Every exact step risk of the window solved meets its threshold, stable, and no
+        rotor saturates over it (when the hazard model has rotor limits)."""
+        headroom_ok = self.rotor_headroom_n is None or self.rotor_headroom_n >= 0.0
+        return self.claim is Claim.MEETS_THRESHOLDS and headroom_ok
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -65,6 +70,7 @@ class OfflineGainSet:
             "risk_nominal_gains": self.risk_nominal_gains,
             "risk": self.risk,
             "windows_within_nominal": self.windows_within_nominal,
+            "rotor_headroom_n": self.rotor_headroom_n,
         }
 
 
@@ -177,6 +183,10 @@ class MissionAssessment:
                 "loss_of_control_per_h": config.loss_of_control_per_h,
                 "step_crash_probability": config.step_crash_probability,
                 "wind_m_s": list(config.wind_m_s),
+                "hazard_model": config.hazard_model,
+                "cause_models": {
+                    str(c): case.cause_model.describe() for c, case in self.cases.items()
+                },
                 "primary_outcome": config.primary_outcome,
                 "off_map_density": self.off_map_density,
                 "footprint_merge_max_relative_area_loss": self.merge_area_loss,

@@ -13,15 +13,22 @@ with the per-step values of a long mission.
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cache, cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from prreach_gcs.engine.cause_models import (
+    CauseModel,
+    HazardModelName,
+    cause_model,
+    rotor_headroom_n,
+)
 from prreach_gcs.engine.coalesce import coalesce_steps
-from prreach_gcs.engine.dynamics import Cause, LinearModel, WindModel, discrete_model, lqr_gain
+from prreach_gcs.engine.dynamics import Cause, LinearModel, discrete_model, lqr_gain
 from prreach_gcs.engine.hazard import Bounds, HazardMap, OffMapDensity
+from prreach_gcs.engine.problem import position_box
 from prreach_gcs.engine.reach import (
     Conops,
     Footprints,
@@ -34,6 +41,7 @@ from prreach_gcs.engine.risk import polygon_batch, shifted_step_risk
 from prreach_gcs.mission.legs import Leg
 from prreach_gcs.service.assessment_config import AssessmentConfig
 from prreach_gcs.service.contributors import AREA_SIZE_M
+from prreach_gcs.service.errors import BadInputError
 from prreach_gcs.service.windows import Window, WindowPlan
 
 if TYPE_CHECKING:
@@ -44,6 +52,7 @@ __all__ = [
     "CauseCase",
     "WindowTotals",
     "check_windows",
+    "mission_cause_model",
     "standard_model",
     "with_off_map_density",
 ]
@@ -59,6 +68,36 @@ def standard_model(cause: Cause) -> tuple[LinearModel, np.ndarray]:
     K = lqr_gain(model)
     K.setflags(write=False)
     return model, K
+
+
+@cache
+def mission_cause_model(
+    cause: Cause,
+    hazard_model: HazardModelName,
+    wind_m_s: tuple[float, float],
+    altitude_m: float,
+    position_uncertainty_m: float,
+) -> tuple[CauseModel, np.ndarray]:
+    """The cause under ``hazard_model`` and its LQR gains, once per process and assumptions
+    (the ``uniform`` model's matrices and gains are :func:`standard_model`'s)."""
+    if hazard_model == "uniform":
+        model, K = standard_model(cause)
+        uniform = cause_model(cause, "uniform", wind_m_s=wind_m_s,
+                              position_uncertainty_m=position_uncertainty_m)  # fmt: skip
+        return replace(uniform, model=model), K
+    K_nominal = standard_model(Cause.NONE)[1]
+    built = cause_model(
+        cause, hazard_model, wind_m_s=wind_m_s, altitude_m=altitude_m,
+        position_uncertainty_m=position_uncertainty_m, K_nominal=K_nominal,
+    )  # fmt: skip
+    K = lqr_gain(built.model)
+    K.setflags(write=False)
+    return built, K
+
+
+def mission_altitude_m(legs: Sequence[Leg]) -> float:
+    """The highest altitude the mission flies (m above home): its cruise, for the gusts."""
+    return max((float(-leg.end_ned_m[2]) for leg in legs), default=0.0)
 
 
 def with_off_map_density(maps: Mapping[str, HazardMap]) -> dict[str, OffMapDensity]:
@@ -112,15 +151,22 @@ class CauseCase:
         plan: WindowPlan | None = None,
     ) -> None:
         self.cause, self.config = cause, config
-        self._standard = model is None
-        self.model = model or standard_model(cause)[0]
-        self.disturbance = None
-        if cause is Cause.WIND:
-            self.disturbance = WindModel().disturbance_set(*config.wind_m_s)
         self.plan = plan or WindowPlan.build(
             legs, horizon=config.horizon, period_steps=config.period_steps,
             position_uncertainty_m=config.position_uncertainty_m,
         )  # fmt: skip
+        self._standard = model is None
+        self.cause_model, self._K_lqr = mission_cause_model(
+            cause, config.hazard_model, tuple(config.wind_m_s),
+            mission_altitude_m(legs) if config.hazard_model == "city" else 0.0,
+            config.position_uncertainty_m,
+        )  # fmt: skip
+        if model is not None:  # a caller's model: no cause model beyond its matrices
+            self.cause_model = replace(self.cause_model, model=model, rotor_limits=None)
+        self.model = self.cause_model.model
+        self.disturbance = self.cause_model.disturbance
+        self.initial_set = position_box(np.zeros(2), self.cause_model.onset_half_width_m)
+        self._check_horizon()
         self.n_legs = len(legs)
         self.longest = int(self.plan.steps.max()) if len(self.plan) else 1
         self._operators: dict[bytes, ReachOperators] = {}
@@ -128,17 +174,39 @@ class CauseCase:
         self._totals: dict[tuple[bytes, int], WindowTotals] = {}
         self.merge_area_loss = 0.0  # largest relative area a generator merge lost (<= 1e-13)
 
+    def _check_horizon(self) -> None:
+        """A cause that lasts longer than a window would be restarted mid-recovery by the next
+        window's onset set: refuse windows shorter than the cause's horizon."""
+        horizon = self.cause_model.horizon_s
+        window_s = self.plan.horizon * self.plan.period_s
+        if horizon is not None and horizon > window_s + 1e-9:
+            raise BadInputError(
+                f"the {self.cause} cause lasts {horizon:g} s from onset "
+                f"({self.config.hazard_model} hazard model), longer than a window of "
+                f"{window_s:g} s: use T x N of at least {horizon:g} s"
+            )
+
     @cached_property
     def K_lqr(self) -> np.ndarray:
         """The cause's own LQR (the solves' starting point), computed when first solved."""
-        return standard_model(self.cause)[1] if self._standard else lqr_gain(self.model)
+        return self._K_lqr if self._standard else lqr_gain(self.model)
+
+    def rotor_headroom_n(self, K: np.ndarray, index: int) -> float | None:
+        """Least rotor-command margin to saturation with ``K`` over window ``index`` (None
+        when the hazard model has no rotor limits)."""
+        limits = self.cause_model.rotor_limits
+        if limits is None:
+            return None
+        conops = self.window(index).conops
+        return rotor_headroom_n(self.model, K, limits, conops.initial_set, conops.disturbance,
+                                conops.horizon, conops.period_steps)  # fmt: skip
 
     @property
     def n_windows(self) -> int:
         return len(self.plan)
 
     def window(self, index: int) -> Window:
-        return self.plan.window(index, self.disturbance)
+        return self.plan.window(index, self.disturbance, self.initial_set)
 
     def window_case(self, index: int, calm: CauseCase, K_nom: np.ndarray) -> PrrCase:
         """The engine's pipeline on window ``index``: this cause, thresholds from ``calm``'s
@@ -150,7 +218,7 @@ class CauseCase:
 
     def _template(self, steps: int) -> Conops:
         zeros = np.zeros((steps + 1, 2))
-        return Conops(self.plan.initial_set, steps, self.plan.period_steps, zeros, zeros[-1],
+        return Conops(self.initial_set, steps, self.plan.period_steps, zeros, zeros[-1],
                       self.disturbance)  # fmt: skip
 
     def _ops(self, K: np.ndarray, steps: int) -> ReachOperators:

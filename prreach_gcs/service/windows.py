@@ -133,11 +133,18 @@ class WindowPlan:
         times = np.minimum(np.maximum(times, 0.0), duration[:, None])
         return start[:, None, :] + velocity[:, None, :] * times[..., None]
 
-    def window(self, index: int, disturbance: Zonotope | None = None) -> Window:
+    def window(
+        self,
+        index: int,
+        disturbance: Zonotope | None = None,
+        initial_set: Zonotope | None = None,
+    ) -> Window:
+        """Window ``index`` as an engine CONOPS; ``initial_set``: a cause's own onset set
+        (default: the plan's position box)."""
         steps = int(self.steps[index])
         reference = self.references(np.array([index]), steps)[0]
         conops = Conops(
-            initial_set=self.initial_set,
+            initial_set=self.initial_set if initial_set is None else initial_set,
             horizon=steps,
             period_steps=self.period_steps,
             reference_xy=reference,

@@ -5,11 +5,13 @@ from __future__ import annotations
 import itertools
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from prreach_gcs.engine.dynamics import Cause
+from prreach_gcs.engine.evaluation import Claim
 from prreach_gcs.engine.hazard import GridMap
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.mission import Command, Home, Mission, MissionItem, mission_legs
@@ -144,6 +146,27 @@ def test_offline_gain_sets_are_solved_and_rechecked():
         assert gain_set.risk <= gain_set.risk_nominal_gains * (1 + 1e-6)
     else:
         assert gain_set.message
+
+
+def test_a_gain_set_that_saturates_a_rotor_is_not_verified():
+    """The linear reach set is the flight's only without saturation: on the city model the
+    deficient rotor's own LQR drives its weak rotor past 0..T_max from a 5 m box, so its
+    gains, though they meet every threshold, are not called verified and do not fly."""
+    values = np.zeros((40, 40))
+    values[:, 21:] = 1.0
+    grid = GridMap((-100.0, 300.0, -200.0, 200.0), values)
+    config = AssessmentConfig(period_steps=10, horizon=25, causes=(Cause.ROTOR,),
+                              hazard_model="city")  # fmt: skip
+    result = assess_mission(mission((0.0, 0.0), (150.0, 0.0)), {"person": grid}, FRAME,
+                            config=config)  # fmt: skip
+    (gain_set,) = result.gain_sets
+    assert gain_set.rotor_headroom_n is not None and gain_set.rotor_headroom_n < 0
+    assert not gain_set.verified and "a rotor saturates" in gain_set.message
+    prr, nominal = (result.leg_risks[g][Cause.ROTOR]["person"] for g in ("prr", "nominal"))
+    assert np.array_equal(prr, nominal)  # the nominal gains fly
+    assert result.to_dict()["assumptions"]["hazard_model"] == "city"
+    held = replace(gain_set, rotor_headroom_n=0.0)
+    assert held.verified is (gain_set.claim is Claim.MEETS_THRESHOLDS)
 
 
 def test_missing_primary_outcome_and_empty_missions_are_refused():

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -13,6 +15,7 @@ from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.mission import Command, Home, Mission, MissionItem, mission_legs
 from prreach_gcs.service import windows
 from prreach_gcs.service.assessment import AssessmentConfig
+from prreach_gcs.service.errors import BadInputError
 from prreach_gcs.service.exposure import CauseCase, check_windows
 
 FRAME = LocalFrame(39.9469, -75.1524, 0.0)
@@ -41,12 +44,17 @@ def _window_by_window(case: CauseCase, K: np.ndarray) -> list[np.ndarray]:
     return out
 
 
-@pytest.mark.parametrize("cause", [Cause.ROTOR, Cause.WIND])
-def test_streamed_totals_are_the_window_by_window_risks(cause, monkeypatch):
+@pytest.mark.parametrize(
+    ("cause", "hazard_model"),
+    [(Cause.ROTOR, "uniform"), (Cause.WIND, "uniform"), (Cause.ROTOR, "city"),
+     (Cause.SENSOR, "city"), (Cause.WIND, "city")],
+)  # fmt: skip
+def test_streamed_totals_are_the_window_by_window_risks(cause, hazard_model, monkeypatch):
     monkeypatch.setattr(windows, "BATCH_WINDOWS", 7)  # several batches per window length
-    # (wind: the merged footprints' p_k agree with every generator's to rounding, 1e-15)
+    # (wind: the merged footprints' p_k agree with every generator's to rounding, 1e-15;
+    # city: the glitch's 15 m onset set, the rotor's constant wrench, Dryden's box)
     legs = _legs()
-    case = CauseCase(cause, legs, CONFIG)
+    case = CauseCase(cause, legs, replace(CONFIG, hazard_model=hazard_model))
     K = lqr_gain(discrete_model(Cause.NONE))
     expected = _window_by_window(case, K)
     totals = case.totals(K, MAP)
@@ -102,3 +110,21 @@ def test_plan_references_are_the_legs_positions():
             times = (plan.first[index] + np.arange(steps + 1)) * plan.period_s
             expected = [leg.position_at(t)[:2] for t in times]
             np.testing.assert_array_equal(reference, expected)
+
+
+def test_city_windows_must_hold_the_gps_glitchs_recovery():
+    """The glitch recovers in ~1.5 s: a window of 1 s would restart it mid-recovery."""
+    short = replace(CONFIG, hazard_model="city", period_steps=10, horizon=10)
+    with pytest.raises(BadInputError, match="sensor cause lasts"):
+        CauseCase(Cause.SENSOR, _legs(), short)
+    case = CauseCase(Cause.SENSOR, _legs(), replace(CONFIG, hazard_model="city"))
+    assert case.window(0).conops.initial_set.generators[:2].max() == 15.0
+    uniform = CauseCase(Cause.SENSOR, _legs(), replace(short, hazard_model="uniform"))
+    assert uniform.initial_set.generators.max() == CONFIG.position_uncertainty_m
+
+
+def test_rotor_headroom_is_reported_only_with_rotor_limits():
+    K = lqr_gain(discrete_model(Cause.NONE))
+    city = CauseCase(Cause.ROTOR, _legs(), replace(CONFIG, hazard_model="city"))
+    assert city.rotor_headroom_n(K, 0) is not None
+    assert CauseCase(Cause.ROTOR, _legs(), CONFIG).rotor_headroom_n(K, 0) is None
