@@ -12,6 +12,8 @@ Prints a table and writes ``bench/results/assess.json``.  Run from the project r
   loaded, imports done, as in the service), at 1x, 4x and 16x the delivery route (its
   waypoints flown back and forth), per window too: linear cost is a constant time per
   window.  Each length runs in a process of its own, so its peak RSS is its own.
+* ``--hazard-model MODEL``: our runs assess with that hazard model (``uniform`` or ``city``;
+  the baseline's with its own default), so the cost of a model is measured against today's.
 * ``--baseline DIR``: a checkout of an earlier version (e.g. ``git archive REV | tar -x -C
   DIR``); its CLI and warm runs go in the same session, interleaved, for ratios, and its leg
   risks (nominal and PRR gains) are compared with ours (they must agree to 1e-12).
@@ -77,7 +79,7 @@ def longer(mission, factor: int):
     return replace(mission, items=(first, *route, last))
 
 
-def child(factor: int, repeats: int, gains: bool) -> None:
+def child(factor: int, repeats: int, gains: bool, hazard_model: str | None) -> None:
     """One warm measurement (run in a process of its own): print its JSON on stdout."""
     from prreach_gcs.maps.registry import load_map
     from prreach_gcs.mission import load_mission
@@ -86,6 +88,8 @@ def child(factor: int, repeats: int, gains: bool) -> None:
     named = load_map("default")
     mission = load_mission(ROOT / MISSION)
     config = AssessmentConfig(solve_gains=gains)
+    if hazard_model:
+        config = replace(config, hazard_model=hazard_model)
     assess_mission(mission, named.maps, named.frame, config=config)  # warm: imports, caches
     rss_warm = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     flown = longer(mission, factor) if factor > 1 else mission
@@ -101,10 +105,10 @@ def child(factor: int, repeats: int, gains: bool) -> None:
                       "peak_rss_mb": rss, "peak_rss_warm_1x_mb": rss_warm}))  # fmt: skip
 
 
-def warm_run(source: Path, factor: int, repeats: int, gains: bool) -> dict:
+def warm_run(source: Path, factor: int, repeats: int, gains: bool, model: list[str]) -> dict:
     env = {**os.environ, "PYTHONPATH": str(source)}
     command = [sys.executable, str(Path(__file__).resolve()), "--child", str(factor),
-               "--repeats", str(repeats)] + ([] if gains else ["--no-gains"])  # fmt: skip
+               "--repeats", str(repeats), *model] + ([] if gains else ["--no-gains"])  # fmt: skip
     done = subprocess.run(command, cwd=source, env=env, capture_output=True, text=True,
                           check=True, timeout=3600)  # fmt: skip
     row = json.loads(done.stdout.strip().splitlines()[-1])
@@ -118,19 +122,22 @@ def main() -> int:
     parser.add_argument("--baseline", type=Path, help="checkout of an earlier version")
     parser.add_argument("--child", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--no-gains", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--hazard-model", choices=("uniform", "city"))
     args = parser.parse_args()
     if args.child:
-        child(args.child, args.repeats, not args.no_gains)
+        child(args.child, args.repeats, not args.no_gains, args.hazard_model)
         return 0
-    results: dict = {"machine": platform.platform(), "load_average": [os.getloadavg()]}
+    results: dict = {"machine": platform.platform(), "load_average": [os.getloadavg()],
+                     "hazard_model_ours": args.hazard_model or "default"}  # fmt: skip
     sources = {"ours": ROOT} | ({"baseline": args.baseline.resolve()} if args.baseline else {})
+    model = {"ours": ["--hazard-model", args.hazard_model] if args.hazard_model else []}
     with tempfile.TemporaryDirectory() as tmp:
         cli: dict = {}
         for _ in range(args.repeats):  # interleaved, so both see the same load
             for variant, extra in VARIANTS.items():
                 for name, source in sources.items():
                     out = Path(tmp) / f"{name}-{variant}.json"
-                    wall, cpu = cli_run(source, out, extra)
+                    wall, cpu = cli_run(source, out, [*extra, *model.get(name, [])])
                     entry = cli.setdefault(variant, {}).setdefault(name, {"wall": [], "cpu": []})
                     entry["wall"].append(wall)
                     entry["cpu"].append(cpu)
@@ -149,7 +156,9 @@ def main() -> int:
     results["warm"] = {
         variant: {
             f"{factor}x": {
-                name: warm_run(source, factor, args.repeats if factor < 16 else 1, gains)
+                name: warm_run(
+                    source, factor, args.repeats if factor < 16 else 1, gains, model.get(name, [])
+                )
                 for name, source in sources.items()
             }
             for factor in FACTORS
@@ -167,6 +176,7 @@ def main() -> int:
 
 def print_table(results: dict) -> None:
     loads = ", ".join(f"{load[0]:.1f}" for load in results["load_average"])
+    print(f"\nhazard model of ours: {results['hazard_model_ours']}")
     print(f"\nprreach-gcs assess {MISSION} (fresh process, start-up included; 1-min load "
           f"average at start / after the CLI runs / at the end: {loads})\n")  # fmt: skip
     print("| variant | version | n | wall median s | CPU median s |")

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, TextIO
 
 from prreach_gcs.commands.paths import check_output_file
 from prreach_gcs.domain import Verdict
+from prreach_gcs.engine.cause_models import HAZARD_MODELS
 from prreach_gcs.engine.dynamics import PAPER_WIND
 from prreach_gcs.engine.errors import EngineError
 from prreach_gcs.maps.errors import MapDataError
@@ -120,6 +121,13 @@ def add_assessment_options(parser: argparse.ArgumentParser) -> None:
         help="wind (m/s) assumed for the wind cause",
     )
     parser.add_argument(
+        "--hazard-model",
+        choices=HAZARD_MODELS,
+        default=DEFAULTS.hazard_model,
+        help="what each cause does: 'uniform' (the paper's) or 'city' (GPS glitch, deficient "
+        f"rotor with saturation, Dryden gusts; docs/engine.md) (default {DEFAULTS.hazard_model})",
+    )
+    parser.add_argument(
         "--cruise-speed",
         type=float,
         default=DEFAULT_CRUISE_SPEED_M_S,
@@ -139,6 +147,7 @@ def assessment_config(args: argparse.Namespace) -> AssessmentConfig:
         position_uncertainty_m=args.position_uncertainty,
         loss_of_control_per_h=args.loss_rate,
         wind_m_s=(args.wind[0], args.wind[1]),
+        hazard_model=args.hazard_model,
         solve_gains=not args.no_gains,
     )
 

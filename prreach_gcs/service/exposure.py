@@ -270,10 +270,15 @@ class CauseCase:
             self._totals.pop(next(iter(self._totals)))
         self._totals[K.tobytes(), id(hazard_map)] = totals
 
+    def footprint_half_widths(self, K: np.ndarray) -> np.ndarray:
+        """``(T + 1, 2)``: the x and y half-extents of the longest window's footprints (a
+        zonotope's extent is its centre +- the sum of its generators' magnitudes)."""
+        return np.abs(self._footprints(K).generators).sum(axis=-1)
+
     def leaves(self, K: np.ndarray, bounds: Bounds) -> bool:
         """True when a footprint of any window reaches outside ``bounds`` (a zonotope's extent
         is its centre +- the sum of its generators' magnitudes: exact without polygons)."""
-        half = np.abs(self._footprints(K).generators).sum(axis=-1)
+        half = self.footprint_half_widths(K)
         xmin, xmax, ymin, ymax = bounds
         for steps, indices in self.plan.batches():
             references = self.plan.references(indices, steps)

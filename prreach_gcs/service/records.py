@@ -133,8 +133,11 @@ def stored_offline_sets(
         "wind_m_s": list(config.wind_m_s),
         "primary_outcome": config.primary_outcome,
     }
-    if (result.get("map"), result.get("engine_version")) != (map_name, __version__) or any(
-        assumptions.get(key) != value for key, value in wanted.items()
+    same_model = assumptions.get("hazard_model", "uniform") == config.hazard_model
+    if (
+        (result.get("map"), result.get("engine_version")) != (map_name, __version__)
+        or any(assumptions.get(key) != value for key, value in wanted.items())
+        or not same_model
     ):
         return {}
     return {
