@@ -96,8 +96,12 @@ def mission_cause_model(
 
 
 def mission_altitude_m(legs: Sequence[Leg]) -> float:
-    """The highest altitude the mission flies (m above home): its cruise, for the gusts."""
-    return max((float(-leg.end_ned_m[2]) for leg in legs), default=0.0)
+    """The highest the mission flies above its take-off point (its cruise), for the gusts:
+    the gust model wants the height above ground, and NED z is relative to the map's frame."""
+    if not legs:
+        return 0.0
+    ground = float(legs[0].start_ned_m[2])
+    return max(ground - float(leg.end_ned_m[2]) for leg in legs)
 
 
 def with_off_map_density(maps: Mapping[str, HazardMap]) -> dict[str, OffMapDensity]:
