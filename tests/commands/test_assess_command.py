@@ -138,3 +138,18 @@ def test_a_plans_geofence_is_checked_and_reported(tmp_path, capsys):
     breaches = json.loads(out.read_text())["fence_breaches"]
     assert breaches and {b["zone"] for b in breaches} == {"inside exclusion zone 0"}
     assert all(b["leg"] in (0, 1) and b["start_time_s"] < 10 for b in breaches)  # near home
+
+
+def test_the_city_hazard_model_is_chosen_and_recorded(tmp_path, capsys):
+    out = tmp_path / "city.json"
+    assert main(["assess", str(SAFE), "--no-gains", "--json", str(out), *FAST,
+                 "--hazard-model", "city"]) == 0  # fmt: skip
+    assumptions = json.loads(out.read_text())["assumptions"]
+    assert assumptions["hazard_model"] == "city"
+    sensor = assumptions["cause_models"]["sensor"]
+    assert sensor["onset_half_width_m"] == 15.0 and 0 < sensor["horizon_s"] <= 2.0
+    # Windows of 1 s would restart the GPS glitch mid-recovery: a one-line error.
+    short = ["--period-steps", "10", "--horizon", "10", "--hazard-model", "city"]
+    assert main(["assess", str(SAFE), "--no-gains", *short]) == 2
+    captured = capsys.readouterr()
+    assert "sensor cause lasts" in captured.err and captured.err.count("\n") == 1
