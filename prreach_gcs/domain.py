@@ -9,15 +9,18 @@ from __future__ import annotations
 
 import math
 from enum import StrEnum
+from typing import Literal
 
 __all__ = [
     "GAIN_SHAPE",
     "HAZARD_CAUSES",
+    "HAZARD_MODELS",
     "LOSS_OF_CONTROL_PER_H",
     "MODEL_DT_S",
     "OUTCOMES",
     "Cause",
     "GainStatus",
+    "HazardModelName",
     "Outcome",
     "Verdict",
     "loss_of_control_per_step",
@@ -51,6 +54,11 @@ class Cause(StrEnum):
 
 
 HAZARD_CAUSES = (Cause.ROTOR, Cause.SENSOR, Cause.WIND)
+
+# What each cause does (engine.cause_models): "uniform" is the paper's model, "city" the one
+# derived from PX4's estimator and airframe defaults and MIL-F-8785C's gusts.
+HazardModelName = Literal["uniform", "city"]
+HAZARD_MODELS: tuple[HazardModelName, ...] = ("uniform", "city")
 
 
 class Outcome(StrEnum):

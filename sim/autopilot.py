@@ -15,6 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from prreach_gcs.domain import HazardModelName
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.link import MavlinkEndpoint, Message, px4_accepts_unsigned
 from prreach_gcs.link.ids import BatteryCharge, Command, MavState, ModeFlag, Result, Sensor
@@ -59,6 +60,8 @@ class Autopilot:
         Default for ``PRR_GUST_STEPS``.
     wall_clock
         Monotonic clock for link-level timeouts (mission re-requests).
+    hazard_model
+        What each cause does to the airframe (:class:`~sim.vehicle.Vehicle`).
     """
 
     def __init__(
@@ -69,6 +72,7 @@ class Autopilot:
         rng: np.random.Generator,
         gust_steps: int,
         wall_clock: Callable[[], float],
+        hazard_model: HazardModelName = "uniform",
     ) -> None:
         self.sysid = 1 + instance
         self.compid = 1
@@ -76,7 +80,7 @@ class Autopilot:
         self.t_s = 0.0
         self._steps = 0
         self.params = ParamStore(default_params(self.sysid, gust_steps))
-        self.vehicle = Vehicle(rng, gust_steps)
+        self.vehicle = Vehicle(rng, gust_steps, hazard_model)
         self.nav = Navigator(self.vehicle, self.params, self._on_reached, self.statustext)
         self.external = ExternalControl(home)
         self.battery = Battery(self.params)

@@ -6,6 +6,8 @@ import argparse
 import math
 from pathlib import Path
 
+from prreach_gcs.domain import HAZARD_MODELS
+
 __all__ = ["DEFAULT_HOME", "add_arguments"]
 
 DEFAULT_HOME = (39.9526, -75.1652, 12.0)  # Philadelphia City Hall, Center City
@@ -54,6 +56,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the gust generator")
     parser.add_argument("--gust-steps", type=int, default=10, help="model steps a gust is held")
+    parser.add_argument(
+        "--hazard-model",
+        choices=HAZARD_MODELS,
+        default="uniform",
+        help="what each cause does: 'uniform' (the paper's) or 'city' (rotors saturate, the "
+        "deficient rotor gives 60 %%, Dryden gusts) (default uniform)",
+    )
     parser.add_argument(
         "--signing-key",
         type=Path,

@@ -21,6 +21,7 @@ from types import FrameType
 
 import numpy as np
 
+from prreach_gcs.domain import HazardModelName
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.link import MavlinkEndpoint, SigningKeyError, load_signing_key
 from sim.autopilot import Autopilot
@@ -45,6 +46,7 @@ class SimConfig:
     speed: float = 1.0
     seed: int = 0
     gust_steps: int = 10
+    hazard_model: HazardModelName = "uniform"
     signing_key: bytes | None = None
     host: str = "127.0.0.1"
 
@@ -63,6 +65,7 @@ class Simulator:
             rng=np.random.default_rng(config.seed),
             gust_steps=config.gust_steps,
             wall_clock=time.monotonic,
+            hazard_model=config.hazard_model,
         )
         sysid = self.autopilot.sysid
         gcs = MavlinkEndpoint(
@@ -135,6 +138,7 @@ def run(args: argparse.Namespace) -> int:
         speed=args.speed,
         seed=args.seed,
         gust_steps=args.gust_steps,
+        hazard_model=args.hazard_model,
         signing_key=key,
     )
     try:

@@ -10,6 +10,13 @@ The sensor-error cause adds ``0.6`` on the x/y position diagonal.  The engine's 
 tracking errors ``x - x_ref`` (the paper regulates to its target at the origin), so that drift
 is proportional to the horizontal tracking error; the simulator applies it the same way, which
 makes the engine's reach sets those of the flight the simulator flies.
+
+With the ``city`` hazard model (:mod:`prreach_gcs.engine.cause_models`) the rotors saturate:
+each step's input goes through the rotor commands, clipped to ``[0, T_max]``, each rotor at its
+effectiveness (the deficient rotor at 60 %) and mixed back; unclipped, that is exactly the
+engine's ``B G E G^-1 u`` plus the lost hover wrench.  Gusts are Dryden's at the vehicle's
+height (the set wind is W20).  A GPS glitch moves the estimate, which the simulator does not
+model: its sensor fault flies the nominal dynamics under ``city``.
 """
 
 from __future__ import annotations
@@ -19,15 +26,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from prreach_gcs.domain import MODEL_DT_S as DT_S  # the simulator steps at the model's rate
+from prreach_gcs.engine.cause_models import (
+    CauseModel,
+    HazardModelName,
+    cause_model,
+    dryden_disturbance,
+)
 from prreach_gcs.engine.dynamics import (
     N_STATES,
     Cause,
     LinearModel,
     WindModel,
-    discrete_model,
     lqr_gain,
     spectral_radius,
 )
+from prreach_gcs.engine.zonotope import Zonotope
 
 __all__ = ["DT_S", "GainCheck", "Vehicle"]
 
@@ -52,10 +65,21 @@ class Vehicle:
         Random generator for gusts (seeded by the caller for reproducible runs).
     gust_steps
         Model steps each drawn gust is held for.
+    hazard_model
+        What each cause does (``uniform``: the paper's; ``city``: with saturation).
     """
 
-    def __init__(self, rng: np.random.Generator, gust_steps: int = 10) -> None:
-        self.models: dict[Cause, LinearModel] = {c: discrete_model(c, DT_S) for c in Cause}
+    def __init__(
+        self,
+        rng: np.random.Generator,
+        gust_steps: int = 10,
+        hazard_model: HazardModelName = "uniform",
+    ) -> None:
+        self.hazard_model = hazard_model
+        self.cause_models: dict[Cause, CauseModel] = {
+            c: cause_model(c, hazard_model) for c in Cause
+        }
+        self.models: dict[Cause, LinearModel] = {c: m.model for c, m in self.cause_models.items()}
         self.K = lqr_gain(self.models[Cause.NONE])
         self.x = np.zeros(N_STATES)
         self.rng = rng
@@ -112,15 +136,24 @@ class Vehicle:
     def tick_wind(self) -> None:
         """Advance the gust process one step (the wind blows on the ground too)."""
         if self._gust_left <= 0:
-            wind_set = self.wind_model.disturbance_set(*self.wind_n_e)
+            wind_set = self._wind_set()
             self.gust = wind_set.sample(1, self.rng)[0]
             self._gust_left = self.gust_steps
         self._gust_left -= 1
+
+    def _wind_set(self) -> Zonotope:
+        if self.hazard_model == "city":
+            return dryden_disturbance(self.wind_n_e, max(0.0, -float(self.x[2])))
+        return self.wind_model.disturbance_set(*self.wind_n_e)
 
     def step(self, x_ref: np.ndarray) -> None:
         """Advance one model step of ``DT_S`` seconds tracking ``x_ref`` under the current gust."""
         model = self.model
         u = self.u = -self.K @ (self.x - x_ref)
+        limits = self.cause_models[self.cause].rotor_limits
+        if limits is not None:  # city: what the rotors give, on the airframe's own B
+            u = limits.saturate(u, self.cause_models[self.cause].rotor_effectiveness)
+            model = self.models[Cause.NONE]
         # Only the sensor cause's A has position columns beyond the identity (its drift), and
         # the drift acts on the tracking error: apply A about the reference's (x, y).
         about = np.zeros(N_STATES)

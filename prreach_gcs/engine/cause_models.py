@@ -26,11 +26,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Literal
 
 import numpy as np
 
-from prreach_gcs.domain import MODEL_DT_S, Cause
+from prreach_gcs.domain import HAZARD_MODELS, MODEL_DT_S, Cause, HazardModelName
 from prreach_gcs.engine.dynamics import (
     N_DISTURBANCES,
     LinearModel,
@@ -60,9 +59,6 @@ __all__ = [
     "rotor_headroom_n",
     "rotor_mixer",
 ]
-
-HazardModelName = Literal["uniform", "city"]
-HAZARD_MODELS: tuple[HazardModelName, ...] = ("uniform", "city")
 
 # PX4 EKF2 defaults (src/modules/ekf2/params_gnss.yaml, the parameter reference, EKF/common.h).
 EKF2_GPS_P_GATE_SD = 5.0  # innovation gate of GNSS position fusion, standard deviations

@@ -7,12 +7,13 @@ from dataclasses import dataclass
 
 from prreach_gcs.domain import (
     HAZARD_CAUSES,
+    HAZARD_MODELS,
     LOSS_OF_CONTROL_PER_H,
     MODEL_DT_S,
+    HazardModelName,
     Outcome,
     loss_of_control_per_step,
 )
-from prreach_gcs.engine.cause_models import HAZARD_MODELS, HazardModelName
 from prreach_gcs.engine.dynamics import PAPER_WIND, Cause
 from prreach_gcs.engine.reach import MAX_HORIZON
 from prreach_gcs.service.errors import BadInputError

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from prreach_gcs.engine.cause_models import cause_model
 from prreach_gcs.engine.dynamics import Cause, WindModel, discrete_model, lqr_gain
 from prreach_gcs.link.ids import Command, LandedState, MissionState
 from sim.flight import FlightMode, Leg, Navigator, NavItem
@@ -119,3 +120,33 @@ def test_mission_reaches_items_in_order(vehicle) -> None:
     assert nav.mission.state is MissionState.COMPLETE
     assert nav.landed and not nav.armed
     assert vehicle.x[0] == pytest.approx(80.0, abs=2.0)
+
+
+def test_city_rotor_fault_flies_the_engines_model_until_a_rotor_saturates() -> None:
+    """Unclipped, the city sim's deficient rotor is the engine's ``B G E G^-1`` plus the lost
+    hover wrench, step for step; far off the reference its commands clip at [0, T_max]."""
+    vehicle = Vehicle(np.random.default_rng(3), gust_steps=10, hazard_model="city")
+    vehicle.set_fault(Cause.ROTOR, True)
+    engine = cause_model(Cause.ROTOR, "city")
+    assert engine.disturbance is not None and engine.rotor_limits is not None
+    x_ref = np.zeros(12)
+    x_ref[:3] = [400.0, -250.0, -30.0]
+    vehicle.x = x_ref.copy()
+    vehicle.x[:2] += [0.5, -0.3]  # well inside the headroom
+    for _ in range(50):
+        error = vehicle.x - x_ref
+        model = engine.model
+        expected = (model.A - model.B @ vehicle.K) @ error + model.Bw @ engine.disturbance.center
+        vehicle.step(x_ref)
+        np.testing.assert_allclose(vehicle.x - x_ref, expected, atol=1e-9)
+    vehicle.x[:2] += [200.0, 0.0]  # a huge error: the linear law asks far beyond the rotors
+    limits = engine.rotor_limits
+    commands = limits.commands(-vehicle.K @ (vehicle.x - x_ref))
+    assert commands.max() > limits.max_thrust_n or commands.min() < 0.0
+    before = vehicle.x.copy()
+    vehicle.step(x_ref)
+    nominal = vehicle.models[Cause.NONE]
+    given = limits.saturate(-vehicle.K @ (before - x_ref), engine.rotor_effectiveness)
+    np.testing.assert_allclose(vehicle.x, nominal.A @ before + nominal.B @ given, atol=1e-9)
+    thrusts = limits.commands(given)  # what the airframe got, as rotor thrusts
+    assert np.all(thrusts >= -1e-9) and np.all(thrusts <= limits.max_thrust_n + 1e-9)
