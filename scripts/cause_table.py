@@ -87,7 +87,7 @@ def main() -> int:
         spread = [cause_risk(city, "nominal", c) for c in HAZARD_CAUSES]
         print(
             f"| {path.stem} | (spread of the causes, city) | | | "
-            f"{(max(spread) / min(spread) - 1) * 100:.2f} % | | | |"
+            f"{(max(spread) / min(spread) - 1) * 100:.2f} % | | | | |"
         )
     print(
         f"\nmap: default; wind {AssessmentConfig().wind_m_s} m/s (city: W20); "
