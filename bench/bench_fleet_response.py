@@ -26,7 +26,14 @@ import time
 from pathlib import Path
 
 import numpy as np
-from bench_response import HOME, MISSION, SERVICE_SYSID, _wait_cleared, cpu_hogs
+from bench_response import (
+    HOME,
+    MISSION,
+    SERVICE_SYSID,
+    _wait_cleared,
+    add_load_options,
+    cpu_hogs,
+)
 from timing import save_report, stats  # bench/timing.py: scripts run from bench/ on sys.path
 
 from prreach_gcs.engine.dynamics import Cause
@@ -135,9 +142,7 @@ def _row(samples: list[tuple[float, float, float]]) -> dict:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=15)
-    parser.add_argument("--hogs", type=int, default=0, help="CPU-bound background processes")
-    parser.add_argument("--work-in", nargs="+", choices=("processes", "threads"),
-                        default=["threads", "processes"])  # fmt: skip
+    add_load_options(parser)
     args = parser.parse_args()
     sys.setswitchinterval(SWITCH_INTERVAL_S)  # as ``prreach-gcs serve`` does
     load_before = os.getloadavg()

@@ -96,6 +96,14 @@ def cpu_hogs(count: int, seconds: float) -> Iterator[None]:
             hog.wait()
 
 
+def add_load_options(parser: argparse.ArgumentParser) -> None:
+    """``--hogs N`` (see :func:`cpu_hogs`) and ``--work-in`` (where the service does its work),
+    shared by the response benchmarks."""
+    parser.add_argument("--hogs", type=int, default=0, help="CPU-bound background processes")
+    parser.add_argument("--work-in", nargs="+", choices=("processes", "threads"),
+                        default=["threads", "processes"])  # fmt: skip
+
+
 def measure(sim: SimProcess, work_in: str, trials: int, logs: Path) -> dict[str, dict]:
     """A fresh service (its work in ``work_in``) on ``sim``: ``trials`` responses per cause."""
     config = ServiceConfig(assessment=AssessmentConfig(period_steps=20, horizon=10))
@@ -134,9 +142,7 @@ def measure(sim: SimProcess, work_in: str, trials: int, logs: Path) -> dict[str,
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=30)
-    parser.add_argument("--hogs", type=int, default=0, help="CPU-bound background processes")
-    parser.add_argument("--work-in", nargs="+", choices=("processes", "threads"),
-                        default=["threads", "processes"])  # fmt: skip
+    add_load_options(parser)
     args = parser.parse_args()
     sys.setswitchinterval(SWITCH_INTERVAL_S)  # as ``prreach-gcs serve`` does
     load_before = os.getloadavg()

@@ -1,5 +1,8 @@
 """Gain-set upload: stage ``PRR_K{row}_{col}``, read back, commit ``PRR_GAIN_ID``, verify.
 
+Staging and read-back are pipelined (:meth:`ParamClient.set_many`, ``read_back``): a few
+round trips instead of 96, each echo matched by name and value, only missing ones re-sent.
+
 The vehicle side (``sim/`` and the contract in DESIGN section 6) applies a staged set only
 when all 48 values were written since the last commit attempt, are finite and give a
 Schur-stable closed loop; otherwise the commit is refused and the old id stays active.  The
@@ -17,7 +20,7 @@ import numpy as np
 
 from prreach_gcs.domain import GAIN_SHAPE, GainStatus
 from prreach_gcs.link.errors import LinkError
-from prreach_gcs.link.params import ParamClient, ParamType, float32, same_value
+from prreach_gcs.link.params import ParamClient, ParamType, float32
 
 __all__ = [
     "GAIN_ID_PARAM",
@@ -90,9 +93,8 @@ def upload_gain_set(
     if old_id == gain_id:
         raise ValueError(f"gain id {gain_id} is already active; use a new id")
     try:
-        _stage(params, K)
-        _read_back(params, K)
-    except (LinkError, _MismatchError) as error:
+        _stage_and_read_back(params, K)
+    except LinkError as error:
         return result(GainStatus.FAILED, old_id, f"not committed, id {old_id} active: {error}")
     try:
         echoed = int(params.set(GAIN_ID_PARAM, gain_id, ParamType.INT32).value)
@@ -106,21 +108,9 @@ def upload_gain_set(
     return result(GainStatus.VERIFIED, active, f"gain set {gain_id} active")
 
 
-class _MismatchError(Exception):
-    pass
-
-
-def _stage(params: ParamClient, K: np.ndarray) -> None:
-    for (row, col), value in np.ndenumerate(K):
-        name = gain_param_name(row, col)
-        echo = params.set(name, float32(value), ParamType.REAL32)
-        if not same_value(echo.value, value):
-            raise _MismatchError(f"{name} echoed {echo.value!r}, sent {value!r}")
-
-
-def _read_back(params: ParamClient, K: np.ndarray) -> None:
-    for (row, col), value in np.ndenumerate(K):
-        name = gain_param_name(row, col)
-        read = params.get(name).value
-        if not same_value(read, value):
-            raise _MismatchError(f"{name} reads {read!r}, sent {value!r}")
+def _stage_and_read_back(params: ParamClient, K: np.ndarray) -> None:
+    """Write all 48 gains, then read each back, both pipelined (``PIPELINE_WINDOW`` in
+    flight); returns only when every echo and every read-back carries the value sent."""
+    staged = {gain_param_name(row, col): float32(value) for (row, col), value in np.ndenumerate(K)}
+    params.set_many({name: (value, ParamType.REAL32) for name, value in staged.items()})
+    params.read_back(staged)

@@ -18,6 +18,7 @@ from prreach_gcs.link import (
     GainStatus,
     MavlinkEndpoint,
     ParamClient,
+    ParamType,
     gain_param_name,
     upload_gain_set,
     wait_for,
@@ -88,6 +89,25 @@ def test_uploader_verifies_a_stable_set(sims) -> None:
             link, lambda m: m.name == "STATUSTEXT" and "42 active" in m["text"], 2.0
         )
         assert statustext is not None or "PRR gain set 42 active" in sim.log_text()
+
+
+def test_the_sim_answers_a_whole_burst_of_writes_and_reads(sims) -> None:
+    """All 48 PARAM_SETs, then all 48 reads, sent back to back (a window of 48): every one is
+    answered with its own value, so nothing is sent twice (the timeout only bounds a loss)."""
+    sim = sims.start()
+    K = NOMINAL_K * 1.3
+    staged = {gain_param_name(r, c): float(v) for (r, c), v in np.ndenumerate(K)}
+    with _gcs(sim) as link:
+        params = ParamClient(link, 1 + sim.instance, timeout_s=60.0, retries=0)
+        sent_before = link.sent
+        echoes = params.set_many({n: (v, ParamType.REAL32) for n, v in staged.items()}, window=48)
+        reads = params.read_back(staged, window=48)
+        assert link.sent - sent_before == 96
+        for name, value in staged.items():
+            assert echoes[name].value == pytest.approx(value, rel=1e-6)
+            assert reads[name].value == pytest.approx(value, rel=1e-6)
+        # staged, not flown: the active set is still the nominal one until a commit
+        assert params.get("PRR_GAIN_ID").value == 0
 
 
 @pytest.mark.parametrize(

@@ -193,3 +193,80 @@ def test_messages_after_a_match_are_kept_for_the_next_reader() -> None:
     link.inbox = [msg("COMMAND_ACK", command=512), msg("AUTOPILOT_VERSION", capabilities=4)]
     assert wait_for(link, lambda m: m.name == "COMMAND_ACK", 1.0, clock=clock) is not None
     assert wait_for(link, lambda m: m.name == "AUTOPILOT_VERSION", 1.0, clock=clock) is not None
+
+
+class ParamVehicle:
+    """Answers PARAM_SET and PARAM_REQUEST_READ as PX4 does; ``drop`` and ``stale`` name
+    answers to lose, or to answer once with an old value first."""
+
+    def __init__(self, link_clock: FakeClock, *, drop=(), stale=(), refuse=()) -> None:
+        self.values: dict[str, float] = {}
+        self.drop, self.stale, self.refuse = set(drop), set(stale), set(refuse)
+        self.link = FakeLink(link_clock, self.respond)
+        self.max_in_flight = 0
+
+    def respond(self, name: str, fields: dict[str, Any]) -> list[Message]:
+        # every answer still in the inbox belongs to a request the client has not seen answered
+        self.max_in_flight = max(self.max_in_flight, len(self.link.inbox) + 1)
+        param = fields["param_id"]
+        if name == "PARAM_SET" and param not in self.refuse:
+            self.values[param] = fields["param_value"]
+        if param in self.drop:
+            self.drop.discard(param)
+            return []
+        if param in self.stale:
+            self.stale.discard(param)
+            return [self.param_value(param, -99.0)]
+        return [self.param_value(param, self.values.get(param, 0.0))]
+
+    @staticmethod
+    def param_value(param: str, value: float) -> Message:
+        return msg("PARAM_VALUE", param_id=param, param_value=value, param_type=9,
+                   param_index=-1, param_count=48)  # fmt: skip
+
+    def sent(self, name: str) -> list[str]:
+        return [fields["param_id"] for kind, fields in self.link.sent if kind == name]
+
+
+def _values(n: int) -> dict[str, tuple[float, ParamType]]:
+    return {f"P{i}": (float(i) + 0.5, ParamType.REAL32) for i in range(n)}
+
+
+def test_set_many_keeps_its_window_and_resends_only_the_lost_echoes() -> None:
+    clock = FakeClock()
+    vehicle = ParamVehicle(clock, drop={"P3", "P17", "P40"})
+    client = ParamClient(vehicle.link, VEHICLE, timeout_s=0.5, retries=2, clock=clock)
+    echoes = client.set_many(_values(48), window=8)
+    assert {n: p.value for n, p in echoes.items()} == {n: v for n, (v, _) in _values(48).items()}
+    sent = vehicle.sent("PARAM_SET")
+    assert sorted(sent) == sorted([*_values(48), "P3", "P17", "P40"])  # each lost one once more
+    assert 1 < vehicle.max_in_flight <= 8
+
+
+def test_a_stale_echo_is_not_taken_for_the_answer() -> None:
+    clock = FakeClock()
+    vehicle = ParamVehicle(clock, stale={"P5"})
+    client = ParamClient(vehicle.link, VEHICLE, timeout_s=0.5, retries=2, clock=clock)
+    assert client.set_many(_values(10))["P5"].value == 5.5
+    assert vehicle.sent("PARAM_SET").count("P5") == 2
+    vehicle.stale = {"P7"}
+    assert client.read_back({n: v for n, (v, _) in _values(10).items()})["P7"].value == 7.5
+    assert vehicle.sent("PARAM_REQUEST_READ").count("P7") == 2
+
+
+def test_set_many_names_a_value_the_vehicle_keeps_refusing() -> None:
+    clock = FakeClock()
+    vehicle = ParamVehicle(clock, refuse={"P2"})
+    client = ParamClient(vehicle.link, VEHICLE, timeout_s=0.5, retries=2, clock=clock)
+    with pytest.raises(ProtocolError, match=r"PARAM_SET P2: the vehicle answered 0\.0 after 3"):
+        client.set_many(_values(6))
+    assert vehicle.sent("PARAM_SET").count("P2") == 3
+
+
+def test_read_back_times_out_on_silence() -> None:
+    clock = FakeClock()
+    link = FakeLink(clock, lambda name, fields: [])
+    client = ParamClient(link, VEHICLE, timeout_s=0.5, retries=2, clock=clock)
+    with pytest.raises(LinkTimeoutError, match="PARAM_REQUEST_READ P0: no PARAM_VALUE after 3"):
+        client.read_back({"P0": 1.0, "P1": 2.0})
+    assert [fields["param_id"] for _, fields in link.sent].count("P0") == 3
