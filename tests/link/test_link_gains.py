@@ -52,13 +52,21 @@ def test_pymavlink_stages_and_commits_a_gain_set(sims) -> None:
         K = np.round(NOMINAL_K * 1.1, 4)
 
         def param_set(name: str, value: float, kind: int) -> object:
-            conn.mav.param_set_send(target, 1, name.encode(), value, kind)
+            # As the parameter protocol asks of a GCS: re-send until the echo comes.  The sim
+            # at speed 20 streams ~650 frames/s; whatever this socket has not read yet (the
+            # backlog behind the first HEARTBEAT, while pymavlink imports its MAVLink 2
+            # dialect) fills its receive buffer, and the kernel drops an echo arriving then.
+            while conn.recv_match(blocking=False) is not None:
+                pass  # read the backlog first, so the echo finds room
             deadline = time.monotonic() + 5.0
             while time.monotonic() < deadline:
-                msg = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.5)
-                if msg is not None and msg.param_id == name:
-                    return msg
-            pytest.fail(f"no PARAM_VALUE echo for {name}")
+                conn.mav.param_set_send(target, 1, name.encode(), value, kind)
+                resend_at = time.monotonic() + 0.5
+                while (left := resend_at - time.monotonic()) > 0:
+                    msg = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=left)
+                    if msg is not None and msg.param_id == name:
+                        return msg
+            pytest.fail(f"no PARAM_VALUE echo for {name} in 5 s of re-sends")
 
         for (r, c), value in np.ndenumerate(K):
             echo = param_set(
