@@ -31,7 +31,7 @@ __all__ = [
 ]
 
 
-# Requests in flight at once in :meth:`ParamClient.set_many` / :meth:`~ParamClient.get_many`.
+# Requests in flight at once in :meth:`ParamClient.set_many` and :meth:`~ParamClient.read_back`.
 # PX4 answers every PARAM_SET and PARAM_REQUEST_READ at once, in order (mavlink_parameters.cpp
 # calls send_param from the receive handler), but an answer that does not fit its TX buffer
 # is dropped, not queued; 16 answers are ~600 bytes, well inside it even on a serial radio.
