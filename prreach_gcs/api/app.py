@@ -17,13 +17,13 @@ from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
 from prreach_gcs import __version__
-from prreach_gcs.api.deps import Batches
 from prreach_gcs.api.middleware import AuditLog, BodyLimit
 from prreach_gcs.api.problems import PROBLEM_JSON, install_problem_handlers
 from prreach_gcs.api.routes import api_router, health
 from prreach_gcs.api.schemas import API_PREFIX, ProblemDetails
 from prreach_gcs.api.settings import ApiSettings
 from prreach_gcs.api.web import mount_dashboard
+from prreach_gcs.service.batches import Batches
 from prreach_gcs.service.fleet import Fleet
 from prreach_gcs.service.jobs import AssessmentQueue
 from prreach_gcs.store import Store

@@ -7,19 +7,19 @@ request, so a revocation or an expiry applies to the very next request.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Annotated, Protocol
+from typing import Annotated
 
 from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from prreach_gcs.api.problems import ProblemError
 from prreach_gcs.api.settings import ApiSettings
-from prreach_gcs.service.assessment import AssessmentConfig
+from prreach_gcs.service.batches import Batches
 from prreach_gcs.service.fleet import Fleet
 from prreach_gcs.service.jobs import AssessmentQueue
-from prreach_gcs.store import ApiToken, AssessmentBatch, Role, Store
+from prreach_gcs.store import ApiToken, Role, Store
 from prreach_gcs.store.access import authenticate
 from prreach_gcs.store.queries import Scope
 
@@ -57,24 +57,6 @@ async def get_queue(request: Request) -> AssessmentQueue:
     if queue is None:
         raise ProblemError(503, "this service runs no assessment worker")
     return queue
-
-
-class Batches(Protocol):
-    """Runs batches of missions (``prreach_gcs.batch.runner.BatchRunner``, on Dask)."""
-
-    def submit(
-        self,
-        missions: Sequence[tuple[str, str]],
-        *,
-        map_name: str,
-        config: AssessmentConfig,
-        cruise_speed_m_s: float,
-        operator: str | None,
-    ) -> AssessmentBatch:
-        """Record a batch of ``(file name, text)`` missions, every one queued, and start it."""
-
-    def close(self) -> None:
-        """Stop (when the service stops)."""
 
 
 async def get_batches(request: Request) -> Batches:

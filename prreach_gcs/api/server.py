@@ -10,10 +10,10 @@ import uvicorn
 from fastapi import FastAPI
 
 from prreach_gcs.api.app import create_app
-from prreach_gcs.api.deps import Batches
 from prreach_gcs.api.settings import ApiSettings
 from prreach_gcs.api.web import WEB_DIR
 from prreach_gcs.report.assessment import assessment_png
+from prreach_gcs.service.batches import Batches
 from prreach_gcs.service.fleet import GroundFleet
 from prreach_gcs.service.jobs import AssessmentQueue
 from prreach_gcs.service.lease import LeaseKeeper
@@ -92,11 +92,16 @@ class ApiServer:
 
 
 def service_api(
-    address: str, store: Store, service: GroundService | None, *, batches: Batches | None = None
+    address: str,
+    store: Store,
+    service: GroundService | None,
+    *,
+    batches: Callable[[str], Batches] | None = None,
 ) -> ApiServer:
     """The API of ``serve``: over ``store``, with ``service``'s vehicles live when it runs and
-    ``batches`` running submitted batches (``None``: they answer 503); both stop with it.
-    Submissions a dead replica left are run again (from the start; see service.recovery)."""
+    ``batches(replica)`` running submitted batches (``None``: they answer 503); both stop
+    with it.  Submissions and batches a dead replica left are run again (see
+    service.recovery)."""
     host, port = parse_address(address)
     settings = ApiSettings(web_dir=WEB_DIR)
     fleet = None if service is None else GroundFleet(service)
@@ -105,10 +110,11 @@ def service_api(
     # With a service, its worker pool runs the API's assessments, behind hazard responses.
     pool = None if service is None else service.assessments()
     queue = AssessmentQueue(store, render_png=assessment_png, pool=pool, worker=leases.holder)
-    recovery = SubmissionRecovery(queue, leases)
-    app = create_app(settings, store=store, fleet=fleet, queue=queue, batches=batches)
+    runner = None if batches is None else batches(leases.holder)
+    recovery = SubmissionRecovery(queue, leases, batches=runner)
+    app = create_app(settings, store=store, fleet=fleet, queue=queue, batches=runner)
     on_start: list[Callable[[], object]] = [recovery.start]
-    on_stop = [recovery.stop, queue.close] + ([] if batches is None else [batches.close])
+    on_stop = [recovery.stop, queue.close] + ([] if runner is None else [runner.close])
     if service is None:
         on_start.insert(0, leases.start)
         on_stop.append(leases.stop)

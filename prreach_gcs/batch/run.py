@@ -31,6 +31,7 @@ from prreach_gcs.batch.tasks import (
 from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.mission import MissionError, file_format, read_text
 from prreach_gcs.service.assessment import AssessmentConfig
+from prreach_gcs.service.batches import UNFINISHED, BatchRequest
 from prreach_gcs.service.records import save_assessment
 from prreach_gcs.store import AssessmentBatch, BatchStatus, Store
 
@@ -124,12 +125,18 @@ def run_batch(
     progress: Callable[[MissionOutcome], None] | None = None,
 ) -> BatchReport:
     """Assess every mission of ``sources`` on ``client``'s cluster into batch ``batch_id``
-    (from :func:`start_batch`; a new one when ``None``); ``progress`` is called once per
-    finished mission.  The assessments are stored on behalf of ``operator`` (an
-    organisation, or nobody)."""
+    (from :func:`start_batch`; a new one when ``None``), whose unfinished items they are, in
+    order; ``progress`` is called once per finished mission.  The assessments are stored on
+    behalf of ``operator`` (an organisation, or nobody)."""
     if batch_id is None:
-        batch_id = start_batch(store, sources, named.name, config, cruise_speed_m_s, operator).id
-    item_ids = [item.id for item in store.batch(batch_id).items]
+        missions = [(source.file, source.text) for source in sources]
+        request = BatchRequest(missions, named.name, config, cruise_speed_m_s, operator)
+        batch_id = start_batch(store, request).id
+    # The batch's unfinished items are the sources' (all of them, unless it was taken over).
+    item_ids = [item.id for item in store.batch(batch_id).items if item.status in UNFINISHED]
+    if len(item_ids) != len(sources):
+        given = len(sources)
+        raise ValueError(f"batch {batch_id}: {len(item_ids)} unfinished items, {given} given")
     outcomes: dict[int, MissionOutcome] = {}
 
     def record(index: int, outcome: MissionOutcome) -> None:
@@ -168,18 +175,14 @@ def run_batch(
     return BatchReport(batch_id, [outcomes[i] for i in range(len(sources))])
 
 
-def start_batch(
-    store: Store,
-    sources: Sequence[MissionSource],
-    map_name: str,
-    config: AssessmentConfig,
-    cruise_speed_m_s: float,
-    operator: str | None,
-) -> AssessmentBatch:
-    """Record a batch of ``sources`` on map ``map_name``: one queued item each."""
-    files = [(s.file, None if s.text is None else file_sha256(s.text)) for s in sources]
+def start_batch(store: Store, request: BatchRequest, worker: str | None = None) -> AssessmentBatch:
+    """Record batch ``request`` of replica ``worker`` (``None``: of no replica): one queued
+    item per mission, its text kept for a replica that takes the batch over."""
+    files = [
+        (file, None if text is None else file_sha256(text), text) for file, text in request.missions
+    ]
     return store.start_batch(
-        files, config=batch_config(map_name, config, cruise_speed_m_s), operator=operator
+        files, config=request.stored_config(), operator=request.operator, worker=worker
     )
 
 
@@ -208,20 +211,6 @@ def write_summary(report: BatchReport, out_dir: Path) -> Path:
     summary = [outcome.summary() for outcome in report.outcomes]
     path.write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
     return path
-
-
-def batch_config(
-    map_name: str, config: AssessmentConfig, cruise_speed_m_s: float
-) -> dict[str, object]:
-    """What a batch assumed, as stored with it."""
-    return {
-        "map": map_name,
-        "threshold": config.threshold,
-        "period_steps_N": config.period_steps,
-        "horizon_T": config.horizon,
-        "solve_gains": config.solve_gains,
-        "cruise_speed_m_s": cruise_speed_m_s,
-    }
 
 
 def _outcome(future: Future, source: MissionSource) -> MissionOutcome:

@@ -4,19 +4,21 @@
 every mission queued) and runs it on a thread of its own, which holds the Dask client: a
 scheduler's (``serve --dask-scheduler``) or, made on the first batch, a local cluster.  The
 batch's rows (its status, one item per mission) are its progress, read back by the API.
+A batch names the replica running it; when that replica dies another takes it over
+(:mod:`prreach_gcs.service.recovery`) and :meth:`BatchRunner.resume` runs what it left.
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
 from dask.distributed import Client
 
 from prreach_gcs.batch.run import MissionSource, close_client, run_batch, start_batch
 from prreach_gcs.maps.registry import load_map
-from prreach_gcs.service.assessment import AssessmentConfig
+from prreach_gcs.service.batches import BatchRequest
 from prreach_gcs.store import AssessmentBatch, BatchStatus, Store
 
 __all__ = ["BatchRunner"]
@@ -24,35 +26,31 @@ __all__ = ["BatchRunner"]
 log = logging.getLogger(__name__)
 
 STOPPED = "the service stopped before this batch ran; submit it again"
+NOT_KEPT = "its text was not kept, so the replica that took the batch over cannot run it"
 
 
 class BatchRunner:
-    """Runs submitted batches on the client ``connect()`` makes (on the first batch);
-    :meth:`close` waits for the batch under way."""
+    """Runs submitted batches of replica ``worker`` on the client ``connect()`` makes (on the
+    first batch); :meth:`close` waits for the batch under way."""
 
-    def __init__(self, store: Store, connect: Callable[[], Client]) -> None:
-        self.store, self._connect = store, connect
+    def __init__(
+        self, store: Store, connect: Callable[[], Client], worker: str | None = None
+    ) -> None:
+        self.store, self._connect, self.worker = store, connect, worker
         self._client: Client | None = None
         self._thread = ThreadPoolExecutor(1, thread_name_prefix="batch")
         self._unfinished: set[int] = set()  # batch ids submitted and not yet run through
 
-    def submit(
-        self,
-        missions: Sequence[tuple[str, str]],
-        *,
-        map_name: str,
-        config: AssessmentConfig,
-        cruise_speed_m_s: float,
-        operator: str | None,
-    ) -> AssessmentBatch:
-        """Record a batch of ``(file name, text)`` missions for ``operator``, every one
-        queued, and queue it; returns its row."""
-        sources = [MissionSource(file, text) for file, text in missions]
-        batch = start_batch(self.store, sources, map_name, config, cruise_speed_m_s, operator)
-        self._unfinished.add(batch.id)
-        self._thread.submit(self._run, batch.id, sources, map_name, config, cruise_speed_m_s,
-                            operator)  # fmt: skip
+    def submit(self, request: BatchRequest) -> AssessmentBatch:
+        """Record batch ``request``, every mission queued, and queue it; returns its row."""
+        batch = start_batch(self.store, request, self.worker)
+        self._queue(batch.id, request)
         return batch
+
+    def resume(self, batch_id: int) -> None:
+        """Queue the unfinished items of batch ``batch_id`` (taken over by this replica)."""
+        log.info("batch %d: taken over", batch_id)
+        self._queue(batch_id, BatchRequest.from_stored(self.store.batch(batch_id)))
 
     def close(self) -> None:
         """Finish the batch under way; those still waiting fail ("submit it again")."""
@@ -62,22 +60,22 @@ class BatchRunner:
         if self._client is not None:
             close_client(self._client)
 
-    def _run(
-        self,
-        batch_id: int,
-        sources: list[MissionSource],
-        map_name: str,
-        config: AssessmentConfig,
-        cruise_speed_m_s: float,
-        operator: str | None,
-    ) -> None:
+    def _queue(self, batch_id: int, request: BatchRequest) -> None:
+        self._unfinished.add(batch_id)
+        self._thread.submit(self._run, batch_id, request)
+
+    def _run(self, batch_id: int, request: BatchRequest) -> None:
+        sources = [
+            MissionSource(file, text, None if text is not None else NOT_KEPT)
+            for file, text in request.missions
+        ]
         try:
-            named = load_map(map_name)
+            named = load_map(request.map_name)
             if self._client is None:
                 self._client = self._connect()
-            run_batch(sources, client=self._client, named=named, config=config,
-                      store=self.store, cruise_speed_m_s=cruise_speed_m_s, batch_id=batch_id,
-                      operator=operator)  # fmt: skip
+            run_batch(sources, client=self._client, named=named, config=request.config,
+                      store=self.store, cruise_speed_m_s=request.cruise_speed_m_s,
+                      batch_id=batch_id, operator=request.operator)  # fmt: skip
         except Exception as error:  # the batch's rows say failed; the runner takes the next
             log.exception("batch %d stopped", batch_id)
             stopped = f"the batch stopped: {error}"

@@ -169,7 +169,7 @@ def _api(args: argparse.Namespace, store: Store, service: GroundService | None) 
     from prreach_gcs.batch import connect
     from prreach_gcs.batch.runner import BatchRunner
 
-    batches = BatchRunner(store, functools.partial(connect, args.dask_scheduler))
+    batches = functools.partial(BatchRunner, store, functools.partial(connect, args.dask_scheduler))
     return service_api(args.http, store, service, batches=batches)
 
 

@@ -291,6 +291,7 @@ class AssessmentBatch(Base):
         enum_column(BatchStatus), default=BatchStatus.RUNNING
     )
     operator: Mapped[str | None] = mapped_column(String(200), index=True)  # who submitted it
+    worker: Mapped[str | None] = mapped_column(String(200))  # the replica running it (API)
     total: Mapped[int] = mapped_column(Integer)
     config: Mapped[dict[str, Any]] = mapped_column(JSONType, default=dict)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utc_now)
@@ -310,6 +311,7 @@ class BatchItem(Base):
     batch_id: Mapped[int] = mapped_column(ForeignKey("assessment_batches.id"), index=True)
     file: Mapped[str] = mapped_column(String(1000))
     sha256: Mapped[str | None] = mapped_column(String(64))
+    content: Mapped[str | None] = mapped_column(Text)  # the text, for a replica taking over
     status: Mapped[AssessmentStatus] = mapped_column(
         enum_column(AssessmentStatus), default=AssessmentStatus.QUEUED
     )

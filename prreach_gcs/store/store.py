@@ -18,10 +18,10 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 import numpy as np
-from sqlalchemy import Engine, Select, func, select, update
+from sqlalchemy import CursorResult, Engine, Select, func, select, update
 from sqlalchemy.engine import make_url
 from sqlalchemy.exc import ArgumentError, InterfaceError, NoSuchModuleError, OperationalError
 from sqlalchemy.orm import Session, sessionmaker
@@ -437,19 +437,25 @@ class Store:
     # -- batches --------------------------------------------------------------------------
     def start_batch(
         self,
-        files: Sequence[tuple[str, str | None]],
+        files: Sequence[tuple[str, str | None, str | None]],
         *,
         config: dict[str, Any] | None = None,
         operator: str | None = None,
+        worker: str | None = None,
     ) -> AssessmentBatch:
-        """A running batch with one queued item per ``(file, sha256)``, in that order."""
+        """A running batch of replica ``worker`` (``None``: a process no replica takes over)
+        with one queued item per ``(file, sha256, text)``, in that order."""
         with self.session() as session:
             batch = AssessmentBatch(
                 total=len(files),
                 config=config or {},
                 status=BatchStatus.RUNNING,
                 operator=operator,
-                items=[BatchItem(file=file, sha256=sha256) for file, sha256 in files],
+                worker=worker,
+                items=[
+                    BatchItem(file=file, sha256=sha256, content=text)
+                    for file, sha256, text in files
+                ],
             )
             session.add(batch)
             session.flush()
@@ -505,6 +511,35 @@ class Store:
     def batch(self, batch_id: int) -> AssessmentBatch:
         """A batch with its items (in the order given)."""
         return self._get(AssessmentBatch, batch_id)
+
+    def running_batches(self) -> list[AssessmentBatch]:
+        """Batches still running that a replica runs (by whichever), oldest first."""
+        query = select(AssessmentBatch).where(
+            AssessmentBatch.status == BatchStatus.RUNNING, AssessmentBatch.worker.is_not(None)
+        )
+        with self.read() as session:
+            return list(session.scalars(query.order_by(AssessmentBatch.id)))
+
+    def claim_batch(self, batch_id: int, *, was: str, worker: str) -> bool:
+        """Make ``worker`` the replica of a running batch if replica ``was`` still has it
+        (compare and set: of replicas claiming at once, one wins); its running items are
+        queued again."""
+        with self.session() as session:
+            claimed = session.execute(
+                update(AssessmentBatch)
+                .where(AssessmentBatch.id == batch_id, AssessmentBatch.worker == was)
+                .where(AssessmentBatch.status == BatchStatus.RUNNING)
+                .values(worker=worker)
+            )
+            if not cast(CursorResult[Any], claimed).rowcount:
+                return False
+            session.execute(
+                update(BatchItem)
+                .where(BatchItem.batch_id == batch_id)
+                .where(BatchItem.status == AssessmentStatus.RUNNING)
+                .values(status=AssessmentStatus.QUEUED)
+            )
+            return True
 
     # -- helpers --------------------------------------------------------------------------
     def _get(self, model: type[Row], row_id: int) -> Row:

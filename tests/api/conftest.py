@@ -112,7 +112,7 @@ def seed(store: Store) -> dict[str, OrgSeeds]:
             [[0.0] * 12] * 4, origin=GainOrigin.OFFLINE, cause="wind", outcome="person",
             assessment_id=assessment.id, vehicle_id=vehicle.id, details={"verified": True},
         )  # fmt: skip
-        batch = store.start_batch([(f"{org}.plan", mission.sha256)], operator=org)
+        batch = store.start_batch([(f"{org}.plan", mission.sha256, None)], operator=org)
         (item,) = batch.items
         store.finish_batch_item(item.id, verdict="accept", risk=1e-5, assessment_id=submitted.id)
         store.finish_batch(batch.id, "done")

@@ -1,7 +1,9 @@
-"""Submissions survive a dead replica: a ``prreach-gcs serve`` killed with SIGKILL (its whole
-process group, solver included) leaves its submission queued or running; the next ``serve``
-to start on the database runs it again (SQLite), and on PostgreSQL a replica already running
-takes over a dead replica's submission but never a live one's."""
+"""Submissions and batches survive a dead replica: a ``prreach-gcs serve`` killed with SIGKILL
+(its whole process group, solver and Dask workers included) leaves its submission queued or
+running, or its batch running; the next ``serve`` to start on the database runs it again
+(SQLite), and on PostgreSQL a replica already running takes over a dead replica's submission
+or batch but never a live one's.  A batch taken over runs only the missions left: those the
+dead replica finished keep their assessments."""
 
 from __future__ import annotations
 
@@ -17,13 +19,25 @@ import httpx
 import pytest
 
 from prreach_gcs.service.recovery import RECOVER_S
-from prreach_gcs.store import Assessment, AssessmentStatus, create_store
+from prreach_gcs.store import (
+    Assessment,
+    AssessmentBatch,
+    AssessmentStatus,
+    BatchStatus,
+    create_store,
+)
 from prreach_gcs.store.access import create_token
 from sim.harness import poll_until
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = (ROOT / "missions" / "center_city_east_dense_blocks.plan").read_bytes()
 SUBMISSIONS = 20
+# Enough missions that a replica cannot finish the batch before it is killed: Dask's local
+# cluster (two workers here) starts on the first batch, then a second or so per mission.
+BATCH = {
+    "missions": [{"name": f"m{i:02d}.plan", "content": MISSION.decode()} for i in range(24)],
+    "solve_gains": False,
+}
 UNFINISHED = (AssessmentStatus.QUEUED, AssessmentStatus.RUNNING)
 
 
@@ -60,6 +74,16 @@ class Replica:
             content=MISSION,
             headers={"Authorization": f"Bearer {token}", "content-type": "application/json"},
             timeout=30,
+        )
+        assert answer.status_code == 202, answer.text
+        return int(answer.json()["id"])
+
+    def submit_batch(self, token: str) -> int:
+        answer = httpx.post(
+            f"http://127.0.0.1:{self.port}/api/v1/assessment-batches",
+            json=BATCH,
+            headers={"Authorization": f"Bearer {token}"},
+            timeout=60,
         )
         assert answer.status_code == 202, answer.text
         return int(answer.json()["id"])
@@ -146,5 +170,80 @@ def test_replicas_take_a_dead_ones_submission_and_never_a_live_ones(
                               interval_s=0.5)  # fmt: skip
             assert done.status is AssessmentStatus.DONE, done.error
             assert done.worker not in (None, owner)
+    finally:
+        store.dispose()
+
+
+def some_done(store, batch_id: int) -> bool:
+    return any(item.status is AssessmentStatus.DONE for item in store.batch(batch_id).items)
+
+
+def batch_finished(store, batch_id: int) -> AssessmentBatch | None:
+    batch = store.batch(batch_id)
+    return None if batch.status is BatchStatus.RUNNING else batch
+
+
+def left_by_the_kill(store, batch_id: int) -> tuple[AssessmentBatch, dict[int, int | None]]:
+    """The batch as the crash left it, and the assessment of each item it finished."""
+    left = store.batch(batch_id)
+    assert left.status is BatchStatus.RUNNING and left.worker  # as the crash left it
+    kept = {i.id: i.assessment_id for i in left.items if i.status is AssessmentStatus.DONE}
+    assert 0 < len(kept) < len(left.items), "the batch was not mid-way when killed"
+    return left, kept
+
+
+def assert_taken_over(store, batch_id: int, left: AssessmentBatch, kept: dict[int, int | None]):
+    done = poll_until(lambda: batch_finished(store, batch_id), 300, "the batch to finish",
+                      interval_s=0.5)  # fmt: skip
+    assert done.status is BatchStatus.DONE
+    assert done.worker not in (None, left.worker)
+    assert [(i.status, i.error) for i in done.items] == [(AssessmentStatus.DONE, None)] * len(
+        BATCH["missions"]
+    )
+    assert all(i.risk is not None and i.assessment_id is not None for i in done.items)
+    # What the dead replica finished was not run again.
+    assert {i.id: i.assessment_id for i in done.items if i.id in kept} == kept
+
+
+@pytest.mark.timeout(900)  # two serve starts, a Dask cluster each, on a shared machine
+def test_a_killed_replicas_batch_is_finished_at_the_next_start(replicas, tmp_path):
+    url = f"sqlite:///{tmp_path / 'service.db'}"
+    store = create_store(url)
+    _, token = create_token(store, name="ops", role="operator", operator="acme")
+    try:
+        first = Replica(url, tmp_path / "first.log")
+        replicas.append(first)
+        batch_id = first.submit_batch(token)
+        poll_until(lambda: some_done(store, batch_id), 180, "the batch's first mission")
+        first.kill()
+        left, kept = left_by_the_kill(store, batch_id)
+
+        second = Replica(url, tmp_path / "second.log")
+        replicas.append(second)
+        assert_taken_over(store, batch_id, left, kept)
+    finally:
+        store.dispose()
+
+
+@pytest.mark.postgres
+@pytest.mark.timeout(900)
+def test_replicas_take_a_dead_ones_batch_and_never_a_live_ones(
+    replicas, postgres_database, tmp_path
+):
+    store = create_store(postgres_database)
+    _, token = create_token(store, name="ops", role="operator", operator="acme")
+    try:
+        a = Replica(postgres_database, tmp_path / "a.log")
+        b = Replica(postgres_database, tmp_path / "b.log")
+        replicas += [a, b]
+        batch_id = a.submit_batch(token)
+        owner = store.batch(batch_id).worker
+        poll_until(lambda: some_done(store, batch_id), 180, "A's first mission")
+        time.sleep(2 * RECOVER_S)  # B has looked (at its start and since): A is alive
+        assert store.batch(batch_id).worker == owner
+        a.kill()
+        left, kept = left_by_the_kill(store, batch_id)
+        assert left.worker == owner
+        assert_taken_over(store, batch_id, left, kept)
     finally:
         store.dispose()

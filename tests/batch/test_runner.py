@@ -9,6 +9,7 @@ from pathlib import Path
 from prreach_gcs.batch import local_client
 from prreach_gcs.batch.runner import STOPPED, BatchRunner
 from prreach_gcs.service.assessment import AssessmentConfig
+from prreach_gcs.service.batches import BatchRequest
 from prreach_gcs.store import AssessmentStatus, BatchStatus, create_store
 
 HOP = Path(__file__).resolve().parents[2] / "missions" / "center_city_east_short_hop.plan"
@@ -20,8 +21,10 @@ def test_a_waiting_batch_fails_when_the_runner_stops(tmp_path):
     options = dict(map_name="default", config=AssessmentConfig(solve_gains=False),
                    cruise_speed_m_s=5.0, operator="acme")  # fmt: skip
     try:
-        first = runner.submit([("hop.plan", HOP.read_text())], **options)
-        second = runner.submit([("hop.plan", HOP.read_text()), ("b.plan", "{")], **options)
+        first = runner.submit(BatchRequest([("hop.plan", HOP.read_text())], **options))
+        second = runner.submit(
+            BatchRequest([("hop.plan", HOP.read_text()), ("b.plan", "{")], **options)
+        )
         runner.close()  # while the first is under way (its cluster starts first)
         ran, waited = store.batch(first.id), store.batch(second.id)
     finally:

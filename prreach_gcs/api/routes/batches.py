@@ -21,6 +21,7 @@ from prreach_gcs.api.params import RecordId, WindowDep, page_of
 from prreach_gcs.api.schemas import API_PREFIX, Page, Schema
 from prreach_gcs.mission import DEFAULT_CRUISE_SPEED_M_S
 from prreach_gcs.service.assessment import AssessmentConfig
+from prreach_gcs.service.batches import BatchRequest
 from prreach_gcs.store import AssessmentBatch, AssessmentStatus
 from prreach_gcs.store.queries import find, list_page
 
@@ -113,16 +114,14 @@ async def submit_batch(
     runner: BatchesDep,
 ) -> BatchAccepted:
     config = AssessmentConfig(threshold=submission.threshold, solve_gains=submission.solve_gains)
-    missions = [(mission.name, mission.content) for mission in submission.missions]
-    batch = await anyio.to_thread.run_sync(
-        lambda: runner.submit(
-            missions,
-            map_name=submission.map,
-            config=config,
-            cruise_speed_m_s=submission.cruise_speed_m_s,
-            operator=caller.token.operator,
-        )
+    batch_request = BatchRequest(
+        missions=[(mission.name, mission.content) for mission in submission.missions],
+        map_name=submission.map,
+        config=config,
+        cruise_speed_m_s=submission.cruise_speed_m_s,
+        operator=caller.token.operator,
     )
+    batch = await anyio.to_thread.run_sync(lambda: runner.submit(batch_request))
     request.state.audit = {"batch_id": batch.id, "missions": batch.total}
     location = f"{API_PREFIX}/assessment-batches/{batch.id}"
     response.headers["Location"] = location
