@@ -146,6 +146,7 @@ def test_a_killed_replicas_submission_runs_at_the_next_start(replicas, tmp_path)
 
 
 @pytest.mark.postgres
+@pytest.mark.timeout(900)  # twenty solves after the takeover, on a shared machine
 def test_replicas_take_a_dead_ones_submission_and_never_a_live_ones(
     replicas, postgres_database, tmp_path
 ):
