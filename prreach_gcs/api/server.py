@@ -2,18 +2,20 @@
 
 from __future__ import annotations
 
+import asyncio
 import threading
 import time
 from collections.abc import Callable, Sequence
 
+import anyio.to_thread
 import uvicorn
 from fastapi import FastAPI
 
 from prreach_gcs.api.app import create_app
-from prreach_gcs.api.deps import Batches
 from prreach_gcs.api.settings import ApiSettings
 from prreach_gcs.api.web import WEB_DIR
 from prreach_gcs.report.assessment import assessment_png
+from prreach_gcs.service.batches import Batches
 from prreach_gcs.service.fleet import GroundFleet
 from prreach_gcs.service.jobs import AssessmentQueue
 from prreach_gcs.service.lease import LeaseKeeper
@@ -24,6 +26,11 @@ from prreach_gcs.store import Store
 __all__ = ["DEFAULT_HTTP", "ApiServer", "parse_address", "service_api"]
 
 DEFAULT_HTTP = "127.0.0.1:8000"
+# The API loop's worker threads (sync routes, to_thread calls); anyio's default is 40.  Their
+# work is short database reads under one GIL on a few cores: past a handful of threads, 32
+# concurrent requests only thrash the GIL and overflow the connection pool (5 + 10), each
+# overflow a new connection; the rest wait on the loop, where waiting costs nothing.
+WORKER_THREADS = 4
 
 
 def parse_address(text: str) -> tuple[str, int]:
@@ -59,8 +66,17 @@ class ApiServer:
             timeout_graceful_shutdown=2,
         )
         self._server = uvicorn.Server(config)
-        self._thread = threading.Thread(target=self._server.run, name="http", daemon=True)
+        self._thread = threading.Thread(target=self._run, name="http", daemon=True)
         self.host, self._on_start, self._on_stop = host, on_start, on_stop
+
+    def _run(self) -> None:
+        # uvicorn.Server.run, with the loop's thread limiter set before the first request.
+        with asyncio.Runner(loop_factory=self._server.config.get_loop_factory()) as runner:
+            runner.run(self._serve())
+
+    async def _serve(self) -> None:
+        anyio.to_thread.current_default_thread_limiter().total_tokens = WORKER_THREADS
+        await self._server.serve()
 
     def start(self, timeout_s: float = 15.0) -> ApiServer:
         for begin in self._on_start:
@@ -92,11 +108,16 @@ class ApiServer:
 
 
 def service_api(
-    address: str, store: Store, service: GroundService | None, *, batches: Batches | None = None
+    address: str,
+    store: Store,
+    service: GroundService | None,
+    *,
+    batches: Callable[[str], Batches] | None = None,
 ) -> ApiServer:
     """The API of ``serve``: over ``store``, with ``service``'s vehicles live when it runs and
-    ``batches`` running submitted batches (``None``: they answer 503); both stop with it.
-    Submissions a dead replica left are run again (from the start; see service.recovery)."""
+    ``batches(replica)`` running submitted batches (``None``: they answer 503); both stop
+    with it.  Submissions and batches a dead replica left are run again (see
+    service.recovery)."""
     host, port = parse_address(address)
     settings = ApiSettings(web_dir=WEB_DIR)
     fleet = None if service is None else GroundFleet(service)
@@ -105,10 +126,11 @@ def service_api(
     # With a service, its worker pool runs the API's assessments, behind hazard responses.
     pool = None if service is None else service.assessments()
     queue = AssessmentQueue(store, render_png=assessment_png, pool=pool, worker=leases.holder)
-    recovery = SubmissionRecovery(queue, leases)
-    app = create_app(settings, store=store, fleet=fleet, queue=queue, batches=batches)
+    runner = None if batches is None else batches(leases.holder)
+    recovery = SubmissionRecovery(queue, leases, batches=runner)
+    app = create_app(settings, store=store, fleet=fleet, queue=queue, batches=runner)
     on_start: list[Callable[[], object]] = [recovery.start]
-    on_stop = [recovery.stop, queue.close] + ([] if batches is None else [batches.close])
+    on_stop = [recovery.stop, queue.close] + ([] if runner is None else [runner.close])
     if service is None:
         on_start.insert(0, leases.start)
         on_stop.append(leases.stop)

@@ -8,6 +8,7 @@ API layer stands beside the batch layer, not on it.
 
 from __future__ import annotations
 
+import functools
 import os
 import queue
 import signal
@@ -67,9 +68,11 @@ class _Process:
     http: ApiServer | None
 
 
-def run_serve(options: ServeOptions, *, batches: Callable[[Store], Batches] | None = None) -> int:
+def run_serve(
+    options: ServeOptions, *, batches: Callable[[Store, str], Batches] | None = None
+) -> int:
     """Serve until SIGINT / SIGTERM or ``options.duration_s``; 0, or 2 after a one-line error
-    when the options cannot be served.  ``batches``: the API's batch runner over the store."""
+    when the options cannot be served.  ``batches(store, replica)``: the API's batch runner."""
     try:
         process = _compose(options, batches)
     except (MapDataError, ValueError, OSError) as error:
@@ -96,7 +99,7 @@ def run_serve(options: ServeOptions, *, batches: Callable[[Store], Batches] | No
     return 0
 
 
-def _compose(options: ServeOptions, batches: Callable[[Store], Batches] | None) -> _Process:
+def _compose(options: ServeOptions, batches: Callable[[Store, str], Batches] | None) -> _Process:
     if not 1 <= options.workers <= MAX_WORKERS:
         raise ValueError(f"--workers must be 1..{MAX_WORKERS}, got {options.workers}")
     hazard_map = load_map(options.map_name)
@@ -126,7 +129,7 @@ def _compose(options: ServeOptions, batches: Callable[[Store], Batches] | None) 
         )
     http = None
     if options.http != "none":
-        runner = None if batches is None else batches(store)
+        runner = None if batches is None else functools.partial(batches, store)
         http = service_api(options.http, store, service, batches=runner)
     return _Process(store, events, service, http)
 

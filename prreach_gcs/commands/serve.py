@@ -125,9 +125,9 @@ def run(args: argparse.Namespace) -> int:
     return run_serve(options, batches=functools.partial(_dask_batches, args.dask_scheduler))
 
 
-def _dask_batches(scheduler: str | None, store: Store) -> Batches:
+def _dask_batches(scheduler: str | None, store: Store, replica: str) -> Batches:
     # Dask loads only when serve runs (and connects on the first batch).
     from prreach_gcs.batch import connect
     from prreach_gcs.batch.runner import BatchRunner
 
-    return BatchRunner(store, functools.partial(connect, scheduler))
+    return BatchRunner(store, functools.partial(connect, scheduler), replica)

@@ -13,15 +13,22 @@ with the per-step values of a long mission.
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cache, cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from prreach_gcs.engine.cause_models import (
+    CauseModel,
+    HazardModelName,
+    cause_model,
+    rotor_headroom_n,
+)
 from prreach_gcs.engine.coalesce import coalesce_steps
-from prreach_gcs.engine.dynamics import Cause, LinearModel, WindModel, discrete_model, lqr_gain
+from prreach_gcs.engine.dynamics import Cause, LinearModel, discrete_model, lqr_gain
 from prreach_gcs.engine.hazard import Bounds, HazardMap, OffMapDensity
+from prreach_gcs.engine.problem import position_box
 from prreach_gcs.engine.reach import (
     Conops,
     Footprints,
@@ -34,6 +41,7 @@ from prreach_gcs.engine.risk import polygon_batch, shifted_step_risk
 from prreach_gcs.mission.legs import Leg
 from prreach_gcs.service.assessment_config import AssessmentConfig
 from prreach_gcs.service.contributors import AREA_SIZE_M
+from prreach_gcs.service.errors import BadInputError
 from prreach_gcs.service.windows import Window, WindowPlan
 
 if TYPE_CHECKING:
@@ -44,6 +52,7 @@ __all__ = [
     "CauseCase",
     "WindowTotals",
     "check_windows",
+    "mission_cause_model",
     "standard_model",
     "with_off_map_density",
 ]
@@ -59,6 +68,40 @@ def standard_model(cause: Cause) -> tuple[LinearModel, np.ndarray]:
     K = lqr_gain(model)
     K.setflags(write=False)
     return model, K
+
+
+@cache
+def mission_cause_model(
+    cause: Cause,
+    hazard_model: HazardModelName,
+    wind_m_s: tuple[float, float],
+    altitude_m: float,
+    position_uncertainty_m: float,
+) -> tuple[CauseModel, np.ndarray]:
+    """The cause under ``hazard_model`` and its LQR gains, once per process and assumptions
+    (the ``uniform`` model's matrices and gains are :func:`standard_model`'s)."""
+    if hazard_model == "uniform":
+        model, K = standard_model(cause)
+        uniform = cause_model(cause, "uniform", wind_m_s=wind_m_s,
+                              position_uncertainty_m=position_uncertainty_m)  # fmt: skip
+        return replace(uniform, model=model), K
+    K_nominal = standard_model(Cause.NONE)[1]
+    built = cause_model(
+        cause, hazard_model, wind_m_s=wind_m_s, altitude_m=altitude_m,
+        position_uncertainty_m=position_uncertainty_m, K_nominal=K_nominal,
+    )  # fmt: skip
+    K = lqr_gain(built.model)
+    K.setflags(write=False)
+    return built, K
+
+
+def mission_altitude_m(legs: Sequence[Leg]) -> float:
+    """The highest the mission flies above its take-off point (its cruise), for the gusts:
+    the gust model wants the height above ground, and NED z is relative to the map's frame."""
+    if not legs:
+        return 0.0
+    ground = float(legs[0].start_ned_m[2])
+    return max(ground - float(leg.end_ned_m[2]) for leg in legs)
 
 
 def with_off_map_density(maps: Mapping[str, HazardMap]) -> dict[str, OffMapDensity]:
@@ -112,33 +155,62 @@ class CauseCase:
         plan: WindowPlan | None = None,
     ) -> None:
         self.cause, self.config = cause, config
-        self._standard = model is None
-        self.model = model or standard_model(cause)[0]
-        self.disturbance = None
-        if cause is Cause.WIND:
-            self.disturbance = WindModel().disturbance_set(*config.wind_m_s)
         self.plan = plan or WindowPlan.build(
             legs, horizon=config.horizon, period_steps=config.period_steps,
             position_uncertainty_m=config.position_uncertainty_m,
         )  # fmt: skip
+        self._standard = model is None
+        self.cause_model, self._K_lqr = mission_cause_model(
+            cause, config.hazard_model, tuple(config.wind_m_s),
+            mission_altitude_m(legs) if config.hazard_model == "city" else 0.0,
+            config.position_uncertainty_m,
+        )  # fmt: skip
+        if model is not None:  # a caller's model: no cause model beyond its matrices
+            self.cause_model = replace(self.cause_model, model=model, rotor_limits=None)
+        self.model = self.cause_model.model
+        self.disturbance = self.cause_model.disturbance
+        self.initial_set = position_box(np.zeros(2), self.cause_model.onset_half_width_m)
+        self._check_horizon()
         self.n_legs = len(legs)
         self.longest = int(self.plan.steps.max()) if len(self.plan) else 1
         self._operators: dict[bytes, ReachOperators] = {}
-        self._shapes: dict[bytes, tuple[np.ndarray, float]] = {}
+        self._shapes: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}  # generators, gaps
         self._totals: dict[tuple[bytes, int], WindowTotals] = {}
         self.merge_area_loss = 0.0  # largest relative area a generator merge lost (<= 1e-13)
+
+    def _check_horizon(self) -> None:
+        """A cause that lasts longer than a window would be restarted mid-recovery by the next
+        window's onset set: refuse windows shorter than the cause's horizon."""
+        horizon = self.cause_model.horizon_s
+        window_s = self.plan.horizon * self.plan.period_s
+        if horizon is not None and horizon > window_s + 1e-9:
+            raise BadInputError(
+                f"the {self.cause} cause lasts {horizon:g} s from onset "
+                f"({self.config.hazard_model} hazard model), longer than a window of "
+                f"{window_s:g} s: use T x N of at least {horizon:g} s"
+            )
 
     @cached_property
     def K_lqr(self) -> np.ndarray:
         """The cause's own LQR (the solves' starting point), computed when first solved."""
-        return standard_model(self.cause)[1] if self._standard else lqr_gain(self.model)
+        return self._K_lqr if self._standard else lqr_gain(self.model)
+
+    def rotor_headroom_n(self, K: np.ndarray, index: int) -> float | None:
+        """Least rotor-command margin to saturation with ``K`` over window ``index`` (None
+        when the hazard model has no rotor limits)."""
+        limits = self.cause_model.rotor_limits
+        if limits is None:
+            return None
+        conops = self.window(index).conops
+        return rotor_headroom_n(self.model, K, limits, conops.initial_set, conops.disturbance,
+                                conops.horizon, conops.period_steps)  # fmt: skip
 
     @property
     def n_windows(self) -> int:
         return len(self.plan)
 
     def window(self, index: int) -> Window:
-        return self.plan.window(index, self.disturbance)
+        return self.plan.window(index, self.disturbance, self.initial_set)
 
     def window_case(self, index: int, calm: CauseCase, K_nom: np.ndarray) -> PrrCase:
         """The engine's pipeline on window ``index``: this cause, thresholds from ``calm``'s
@@ -150,7 +222,7 @@ class CauseCase:
 
     def _template(self, steps: int) -> Conops:
         zeros = np.zeros((steps + 1, 2))
-        return Conops(self.plan.initial_set, steps, self.plan.period_steps, zeros, zeros[-1],
+        return Conops(self.initial_set, steps, self.plan.period_steps, zeros, zeros[-1],
                       self.disturbance)  # fmt: skip
 
     def _ops(self, K: np.ndarray, steps: int) -> ReachOperators:
@@ -168,13 +240,17 @@ class CauseCase:
 
     def _shape(self, K: np.ndarray, steps: int) -> Footprints:
         """Generators of steps ``0..steps`` with parallel ones merged (centres unused)."""
+        merged = self._merged(K)[0][: steps + 1]
+        return Footprints(np.zeros((steps + 1, 2)), merged, merged.shape[-1], 0)
+
+    def _merged(self, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The longest window's merged generators and each step's gap (engine.coalesce)."""
         key = K.tobytes()
         if key not in self._shapes:
-            merged, loss = coalesce_steps(self._footprints(K).generators)
-            self._shapes[key] = (merged, loss)
+            merged, loss, gaps = coalesce_steps(self._footprints(K).generators)
+            self._shapes[key] = (merged, gaps)
             self.merge_area_loss = max(self.merge_area_loss, loss)
-        merged = self._shapes[key][0][: steps + 1]
-        return Footprints(np.zeros((steps + 1, 2)), merged, merged.shape[-1], 0)
+        return self._shapes[key]
 
     def stream(
         self, K: np.ndarray, hazard_map: HazardMap
@@ -202,10 +278,15 @@ class CauseCase:
             self._totals.pop(next(iter(self._totals)))
         self._totals[K.tobytes(), id(hazard_map)] = totals
 
+    def footprint_half_widths(self, K: np.ndarray) -> np.ndarray:
+        """``(T + 1, 2)``: the x and y half-extents of the longest window's footprints (a
+        zonotope's extent is its centre +- the sum of its generators' magnitudes)."""
+        return np.abs(self._footprints(K).generators).sum(axis=-1)
+
     def leaves(self, K: np.ndarray, bounds: Bounds) -> bool:
         """True when a footprint of any window reaches outside ``bounds`` (a zonotope's extent
         is its centre +- the sum of its generators' magnitudes: exact without polygons)."""
-        half = np.abs(self._footprints(K).generators).sum(axis=-1)
+        half = self.footprint_half_widths(K)
         xmin, xmax, ymin, ymax = bounds
         for steps, indices in self.plan.batches():
             references = self.plan.references(indices, steps)
@@ -218,18 +299,31 @@ class CauseCase:
                 return True
         return False
 
-    def polygons(self, K: np.ndarray) -> list[np.ndarray]:
-        """Footprint vertices halfway through and at the end of every window, in window order."""
-        per_window: list[list[np.ndarray]] = [[] for _ in range(self.n_windows)]
+    def footprint_batches(
+        self, K: np.ndarray
+    ) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """``(window indices, vertices (w, T + 1, 2 g, 2), gaps (T + 1,))`` batch by batch: the
+        footprint polygon of every risk step ``0..T`` of the windows with gains ``K``, and how
+        far each step's merged footprint may lie inside its exact one (engine.coalesce)."""
         for steps, indices in self.plan.batches():
             shape = self._shape(K, steps).generators
             references = self.plan.references(indices, steps)
             centers = footprint_centers(self._ops(K, steps), self._template(steps), references)
+            tiled = np.broadcast_to(shape, (len(indices), *shape.shape)).reshape(
+                -1, *shape.shape[1:]
+            )
+            vertices = polygon_batch(centers.reshape(-1, 2), tiled).vertices
+            gaps = self._merged(K)[1][: steps + 1]
+            yield indices, vertices.reshape(len(indices), steps + 1, *vertices.shape[1:]), gaps
+
+    def polygons(self, K: np.ndarray) -> list[np.ndarray]:
+        """Footprint vertices halfway through and at the end of every window, in window order."""
+        per_window: list[list[np.ndarray]] = [[] for _ in range(self.n_windows)]
+        for indices, vertices, _ in self.footprint_batches(K):
+            steps = vertices.shape[1] - 1
             for step in sorted({max(1, steps // 2), steps}):
-                tiled = np.broadcast_to(shape[step], (len(indices), *shape.shape[1:]))
-                for index, vertices in zip(indices, polygon_batch(centers[:, step], tiled).vertices,
-                                           strict=True):  # fmt: skip
-                    per_window[index].append(vertices)
+                for index, polygon in zip(indices, vertices[:, step], strict=True):
+                    per_window[index].append(polygon)
         return [vertices for window in per_window for vertices in window]
 
     def risk_to_go(self, K: np.ndarray, hazard_map: HazardMap, time_s: float) -> float:

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from prreach_gcs.cli import main
+from prreach_gcs.commands.assess import EXIT_REJECT
 from prreach_gcs.maps.registry import DATA_ENV
 from prreach_gcs.store import Verdict, create_store
 
@@ -130,11 +131,32 @@ def test_a_plans_geofence_is_checked_and_reported(tmp_path, capsys):
     path = tmp_path / "fenced.plan"
     path.write_text(json.dumps(plan))
     out = tmp_path / "fenced.json"
-    main(["assess", str(path), "--no-gains", "--json", str(out), *FAST])
+    assert main(["assess", str(path), "--no-gains", "--json", str(out), *FAST]) == EXIT_REJECT
     printed = capsys.readouterr().out
+    (verdict,) = [text for text in printed.splitlines() if text.startswith("success probability")]
+    assert ": REJECT (reach set leaves the geofence: " in verdict
+    assert "inside exclusion zone 0" in verdict
     (line,) = [text for text in printed.splitlines() if text.startswith("fence:")]
     # the whole 3 m circle is under the 5 m box: its centre is 3 m inside
     assert "the farthest 3.0 m, inside exclusion zone 0, leg 0 window 0" in line
-    breaches = json.loads(out.read_text())["fence_breaches"]
+    document = json.loads(out.read_text())
+    assert document["verdict"] == "reject"
+    assert document["reason"].startswith("reach set leaves the geofence: ")
+    breaches = document["fence_breaches"]
     assert breaches and {b["zone"] for b in breaches} == {"inside exclusion zone 0"}
     assert all(b["leg"] in (0, 1) and b["start_time_s"] < 10 for b in breaches)  # near home
+
+
+def test_the_city_hazard_model_is_chosen_and_recorded(tmp_path, capsys):
+    out = tmp_path / "city.json"
+    assert main(["assess", str(SAFE), "--no-gains", "--json", str(out), *FAST,
+                 "--hazard-model", "city"]) == 0  # fmt: skip
+    assumptions = json.loads(out.read_text())["assumptions"]
+    assert assumptions["hazard_model"] == "city"
+    sensor = assumptions["cause_models"]["sensor"]
+    assert sensor["onset_half_width_m"] == 15.0 and 0 < sensor["horizon_s"] <= 2.0
+    # Windows of 1 s would restart the GPS glitch mid-recovery: a one-line error.
+    short = ["--period-steps", "10", "--horizon", "10", "--hazard-model", "city"]
+    assert main(["assess", str(SAFE), "--no-gains", *short]) == 2
+    captured = capsys.readouterr()
+    assert "sensor cause lasts" in captured.err and captured.err.count("\n") == 1
