@@ -35,7 +35,9 @@ SUBMISSIONS = 20
 # Enough missions that a replica cannot finish the batch before it is killed: Dask's local
 # cluster (two workers here) starts on the first batch, then a second or so per mission.
 BATCH = {
-    "missions": [{"name": f"m{i:02d}.plan", "content": MISSION.decode()} for i in range(24)],
+    # Enough that a replica killed after its first result has not finished them all, even
+    # on a quiet machine (about 0.5 s a mission).
+    "missions": [{"name": f"m{i:02d}.plan", "content": MISSION.decode()} for i in range(40)],
     "solve_gains": False,
 }
 UNFINISHED = (AssessmentStatus.QUEUED, AssessmentStatus.RUNNING)
@@ -238,9 +240,11 @@ def test_replicas_take_a_dead_ones_batch_and_never_a_live_ones(
         b = Replica(postgres_database, tmp_path / "b.log")
         replicas += [a, b]
         batch_id = a.submit_batch(token)
+        submitted_at = time.monotonic()
         owner = store.batch(batch_id).worker
         poll_until(lambda: some_done(store, batch_id), 180, "A's first mission")
-        time.sleep(2 * RECOVER_S)  # B has looked (at its start and since): A is alive
+        # B sweeps every RECOVER_S: it has looked at the batch while A was alive.
+        time.sleep(max(0.0, submitted_at + 1.5 * RECOVER_S - time.monotonic()))
         assert store.batch(batch_id).worker == owner
         a.kill()
         left, kept = left_by_the_kill(store, batch_id)
