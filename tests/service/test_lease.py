@@ -35,8 +35,10 @@ def test_one_replica_holds_a_vehicle_and_renews_it(open_store):
 
 def test_a_dead_holders_vehicle_is_taken_after_the_ttl(open_store):
     dead = LeaseKeeper(open_store(), holder="dead", ttl_s=1.0)  # takes once, never renews
-    dead.watch(VEHICLE, Changes())
+    # The ttl runs from the database's clock when the take began (PostgreSQL's now() is its
+    # transaction's start), so time it from before the call, not from its return.
     taken_s = time.monotonic()
+    dead.watch(VEHICLE, Changes())
     assert dead.holds(VEHICLE)
     heir_changes = Changes()
     heir = LeaseKeeper(open_store(), holder="heir", ttl_s=1.0, renew_s=0.05).start()
