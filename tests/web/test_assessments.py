@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import httpx
 import pytest
@@ -62,21 +63,25 @@ def test_an_operator_submits_a_mission_and_reads_its_report(dashboard, open_tab,
     assert download.value.path().read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_the_report_says_why_a_mission_off_the_map_is_rejected(dashboard, open_tab, tmp_path):
-    hop = (MISSIONS / "independence-mall-hop.waypoints").read_text()
-    nyc = tmp_path / "nyc.waypoints"  # the same hop in Manhattan, far off the Philadelphia map
-    nyc.write_text(hop.replace("39.95", "40.75").replace("-75.149", "-73.985"))
-    tab = open_tab(dashboard.url)
-    page = tab.login(dashboard.tokens["operator"], "#/assessments")
+def submitted_report(dashboard, open_tab, mission: Path):
+    """Submit ``mission`` from the assessments page as an operator; its report once done."""
+    page = open_tab(dashboard.url).login(dashboard.tokens["operator"], "#/assessments")
     form = page.get_by_test_id("control-submit-assessment")
-    form.locator('input[name="mission"]').set_input_files(nyc)
+    form.locator('input[name="mission"]').set_input_files(mission)
     form.locator('button[type="submit"]').click()
-    expect(page.get_by_test_id("submit-message")).to_contain_text("nyc.waypoints: assessment #")
+    expect(page.get_by_test_id("submit-message")).to_contain_text(f"{mission.name}: assessment #")
     (record,) = dashboard.store.assessments()
     row = page.get_by_test_id(f"assessment-{record.id}")
     expect(row).to_have_attribute("data-status", "done", timeout=120_000)
     row.get_by_role("link", name=f"#{record.id}").click()
-    report = page.get_by_test_id("assessment-report")
+    return page.get_by_test_id("assessment-report")
+
+
+def test_the_report_says_why_a_mission_off_the_map_is_rejected(dashboard, open_tab, tmp_path):
+    hop = (MISSIONS / "independence-mall-hop.waypoints").read_text()
+    nyc = tmp_path / "nyc.waypoints"  # the same hop in Manhattan, far off the Philadelphia map
+    nyc.write_text(hop.replace("39.95", "40.75").replace("-75.149", "-73.985"))
+    report = submitted_report(dashboard, open_tab, nyc)
     expect(report.get_by_test_id("verdict")).to_have_text("reject")
     expect(report.get_by_test_id("verdict-reason")).to_have_text("outside the hazard map")
 
@@ -91,17 +96,7 @@ def test_the_report_says_why_a_mission_whose_reach_set_leaves_its_geofence_is_re
     ]  # an exclusion zone where it takes off: the 5 m box covers it
     fenced = tmp_path / "fenced.plan"
     fenced.write_text(json.dumps(plan))
-    tab = open_tab(dashboard.url)
-    page = tab.login(dashboard.tokens["operator"], "#/assessments")
-    form = page.get_by_test_id("control-submit-assessment")
-    form.locator('input[name="mission"]').set_input_files(fenced)
-    form.locator('button[type="submit"]').click()
-    expect(page.get_by_test_id("submit-message")).to_contain_text("fenced.plan: assessment #")
-    (record,) = dashboard.store.assessments()
-    row = page.get_by_test_id(f"assessment-{record.id}")
-    expect(row).to_have_attribute("data-status", "done", timeout=120_000)
-    row.get_by_role("link", name=f"#{record.id}").click()
-    report = page.get_by_test_id("assessment-report")
+    report = submitted_report(dashboard, open_tab, fenced)
     expect(report.get_by_test_id("verdict")).to_have_text("reject")
     reason = report.get_by_test_id("verdict-reason")
     expect(reason).to_contain_text("reach set leaves the geofence: ")
