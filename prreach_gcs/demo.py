@@ -77,6 +77,9 @@ def run_demo(options: DemoOptions) -> int:
     if options.threshold is not None:
         assessment = replace(assessment, threshold=options.threshold)
     config = ServiceConfig(assessment=assessment)
+    # The sim flies the causes the service assesses, so the reach sets are the flight's.
+    sim_args = ("--home", f"{home.latitude_deg},{home.longitude_deg},{home.altitude_m}",
+                "--hazard-model", assessment.hazard_model)  # fmt: skip
     flight = DemoFlight(
         name=options.mission.name,
         items=link_items_from_mission(mission),
@@ -91,7 +94,7 @@ def run_demo(options: DemoOptions) -> int:
         running_sim(
             Path(log_dir),
             speed=options.speed,
-            extra_args=("--home", f"{home.latitude_deg},{home.longitude_deg},{home.altitude_m}"),
+            extra_args=sim_args,
         ) as sim,
     ):
         vehicle = 1 + sim.instance

@@ -78,7 +78,7 @@ def main() -> int:
         uniform, city = results["uniform"], results["city"]
         for cause in HAZARD_CAUSES:
             before, after = (cause_risk(r, "nominal", cause) for r in (uniform, city))
-            headroom = city.cases[cause].rotor_headroom_n(city.K_nominal, 0)
+            headroom = city.cases[cause].rotor_headroom_n(city.K_nominal)
             widths = " -> ".join(f"{mean_half_width_m(r, cause):.2f}" for r in (uniform, city))
             offsets = " -> ".join(f"{mean_offset_m(r, cause):.2f}" for r in (uniform, city))
             print(f"| {path.stem} | {cause} | {before:.4e} | {after:.4e} | "

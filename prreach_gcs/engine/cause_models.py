@@ -16,7 +16,8 @@ cause", gives every number and its source):
   60 % of its command: ``B`` becomes ``B G E G^-1`` and the hover wrench it no longer gives is
   a constant disturbance.  The linear reach set is only that of the flight while no rotor
   saturates (commands in ``[0, T_max]``), so :func:`rotor_headroom_n` says by how much a gain
-  set stays inside over a window, exactly.
+  set stays inside over a window, exactly, and :func:`reference_gain` (the PRR solves'
+  reference) is the LQR with its input weight raised, by bisection, until it stays inside.
 * **Wind**: MIL-F-8785C's low-altitude Dryden intensities at the mission's altitude, with the
   mean wind of its logarithmic profile; a gust is held for one risk period (as in
   :mod:`prreach_gcs.engine.reach`).
@@ -31,6 +32,7 @@ import numpy as np
 
 from prreach_gcs.domain import HAZARD_MODELS, MODEL_DT_S, Cause, HazardModelName
 from prreach_gcs.engine.dynamics import (
+    LQR_R,
     N_DISTURBANCES,
     LinearModel,
     VehicleParams,
@@ -38,8 +40,10 @@ from prreach_gcs.engine.dynamics import (
     continuous_model,
     discrete_model,
     discretize,
+    lqr_gain,
 )
 from prreach_gcs.engine.errors import ArgumentError
+from prreach_gcs.engine.problem import position_box
 from prreach_gcs.engine.zonotope import Zonotope
 
 __all__ = [
@@ -56,6 +60,7 @@ __all__ = [
     "gps_glitch_m",
     "mean_wind_at_m_s",
     "recovery_horizon_s",
+    "reference_gain",
     "rotor_headroom_n",
     "rotor_mixer",
 ]
@@ -77,6 +82,10 @@ DRYDEN_REFERENCE_FT = 20.0  # W20: the wind speed 20 ft above ground
 DRYDEN_ROUGHNESS_FT = 2.0  # z0 of the mean-wind profile, flight phases other than C
 DRYDEN_MIN_FT, DRYDEN_MAX_FT = 10.0, 1000.0  # where the low-altitude model holds
 N_SIGMA = 3.0  # a box of 3 sigma per component, as the paper's W
+# reference_gain's search for the input weight: R x 2^k up to R x 2^MAX_DOUBLINGS, then a
+# bisection of the factor to within WEIGHT_TOLERANCE (relative).
+MAX_DOUBLINGS = 16
+WEIGHT_TOLERANCE = 0.01
 
 
 def gps_glitch_m() -> float:
@@ -191,8 +200,6 @@ def recovery_horizon_s(
     """Time for the closed loop's footprint from a +-``onset_m`` box to be back inside
     +-``inside_m`` in both x and y (exact: a box's extent is the sum of its generators'
     magnitudes), at most ``cap_s``."""
-    from prreach_gcs.engine.dynamics import lqr_gain  # the nominal LQR unless given
-
     K = lqr_gain(model) if K is None else K
     D = model.A - model.B @ K
     generators = np.zeros((D.shape[0], 2))
@@ -298,3 +305,46 @@ def rotor_headroom_n(
             generators = D @ generators
             generators[:, block] += w_push
     return least
+
+
+def reference_gain(cause_model: CauseModel, horizon: int, period_steps: int) -> np.ndarray:
+    """The cause's reference gains: its LQR, with the input weight ``R`` scaled by the least
+    factor ``rho >= 1`` that keeps every rotor command inside ``[0, T_max]`` over a window
+    of ``horizon`` risk steps from the cause's onset set (:func:`rotor_headroom_n` >= 0).
+
+    A shorter window is a prefix of this one, so the headroom holds on every window.  ``rho``
+    is doubled until the headroom is non-negative, then bisected (geometrically) to within
+    :data:`WEIGHT_TOLERANCE`; the gains returned are always the bracket's feasible end, so
+    their headroom is checked, not assumed.  A larger ``R`` asks less of the rotors (the
+    headroom grows with it until the slower loop's larger error eats the margin).  No rotor
+    limits (``uniform``), or an LQR that keeps headroom already: the LQR itself.
+    """
+    model, limits = cause_model.model, cause_model.rotor_limits
+    K = lqr_gain(model)
+    if limits is None:
+        return K
+    initial = position_box(np.zeros(2), cause_model.onset_half_width_m)
+
+    def headroom(rho: float) -> tuple[float, np.ndarray]:
+        gains = K if rho == 1.0 else lqr_gain(model, R=rho * LQR_R)
+        return rotor_headroom_n(model, gains, limits, initial, cause_model.disturbance,
+                                horizon, period_steps), gains  # fmt: skip
+
+    low, high = 1.0, 1.0
+    margin, K_high = headroom(high)
+    while margin < 0:
+        if high >= 2.0**MAX_DOUBLINGS:
+            raise ArgumentError(
+                f"no input weight up to {high:g} x R keeps the {cause_model.cause} cause's "
+                f"rotor commands within [0, {limits.max_thrust_n:g} N]"
+            )
+        low, high = high, 2.0 * high
+        margin, K_high = headroom(high)
+    while high / low > 1.0 + WEIGHT_TOLERANCE:
+        middle = math.sqrt(low * high)
+        margin, gains = headroom(middle)
+        if margin >= 0:
+            high, K_high = middle, gains
+        else:
+            low = middle
+    return K_high

@@ -181,7 +181,7 @@ def _gain_sets(
         within = check_windows(flown, calm, K_nom, hazard_map)
         for (cause, (worst, solution)), fraction in zip(solved.items(), within, strict=True):
             case = cases[cause]
-            headroom = case.rotor_headroom_n(solution.K, worst)
+            headroom = case.rotor_headroom_n(solution.K)
             message = solution.explain()
             if headroom is not None and headroom < 0:
                 message += (f"; a rotor saturates ({headroom:.3g} N of headroom): the linear "

@@ -60,9 +60,10 @@ class AssessmentConfig:
     position_uncertainty_m: float = 5.0  # half-width of the (x, y) box at each window start
     loss_of_control_per_h: float = LOSS_OF_CONTROL_PER_H  # with a cause present; per airframe
     wind_m_s: tuple[float, float] = PAPER_WIND  # (north, east) for the wind cause
-    # What each cause does (engine.cause_models): "uniform" is the paper's, "city" the sourced
-    # one (GPS glitch, deficient rotor with saturation, Dryden gusts), see docs/engine.md.
-    hazard_model: HazardModelName = "uniform"
+    # What each cause does (engine.cause_models): "city", the product's, is the sourced one
+    # (GPS glitch, deficient rotor with saturation, Dryden gusts, see docs/engine.md); the
+    # reproduction's experiments build the paper's "uniform" causes in the engine directly.
+    hazard_model: HazardModelName = "city"
     causes: tuple[Cause, ...] = HAZARD_CAUSES
     primary_outcome: Outcome = Outcome.PERSON  # whose gain set is flown when a cause appears
     solve_gains: bool = True

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from functools import cache, cached_property
+from functools import cache, cached_property, lru_cache
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -23,6 +23,7 @@ from prreach_gcs.engine.cause_models import (
     CauseModel,
     HazardModelName,
     cause_model,
+    reference_gain,
     rotor_headroom_n,
 )
 from prreach_gcs.engine.coalesce import coalesce_steps
@@ -58,6 +59,9 @@ __all__ = [
 ]
 
 EXPOSURE_CACHE = 16  # gain sets x maps whose totals a CauseCase keeps
+# Cause models a process keeps: a flight asks for one per measured wind (its solves and
+# risk-to-go), so the cache is bounded.
+CAUSE_MODELS_KEPT = 64
 
 
 @cache
@@ -70,16 +74,21 @@ def standard_model(cause: Cause) -> tuple[LinearModel, np.ndarray]:
     return model, K
 
 
-@cache
+@lru_cache(maxsize=CAUSE_MODELS_KEPT)
 def mission_cause_model(
     cause: Cause,
     hazard_model: HazardModelName,
     wind_m_s: tuple[float, float],
     altitude_m: float,
     position_uncertainty_m: float,
+    horizon: int,
+    period_steps: int,
 ) -> tuple[CauseModel, np.ndarray]:
-    """The cause under ``hazard_model`` and its LQR gains, once per process and assumptions
-    (the ``uniform`` model's matrices and gains are :func:`standard_model`'s)."""
+    """The cause under ``hazard_model`` and its reference gains, once per process and
+    assumptions: the one definition of a mission's cause model, which the assessment and the
+    in-flight solves share.  The ``uniform`` model's matrices and gains are
+    :func:`standard_model`'s; a ``city`` cause's gains are its LQR kept within the rotors'
+    limits over a window of ``horizon`` x ``period_steps`` (:func:`reference_gain`)."""
     if hazard_model == "uniform":
         model, K = standard_model(cause)
         uniform = cause_model(cause, "uniform", wind_m_s=wind_m_s,
@@ -90,7 +99,7 @@ def mission_cause_model(
         cause, hazard_model, wind_m_s=wind_m_s, altitude_m=altitude_m,
         position_uncertainty_m=position_uncertainty_m, K_nominal=K_nominal,
     )  # fmt: skip
-    K = lqr_gain(built.model)
+    K = reference_gain(built, horizon, period_steps)
     K.setflags(write=False)
     return built, K
 
@@ -163,7 +172,7 @@ class CauseCase:
         self.cause_model, self._K_lqr = mission_cause_model(
             cause, config.hazard_model, tuple(config.wind_m_s),
             mission_altitude_m(legs) if config.hazard_model == "city" else 0.0,
-            config.position_uncertainty_m,
+            config.position_uncertainty_m, config.horizon, config.period_steps,
         )  # fmt: skip
         if model is not None:  # a caller's model: no cause model beyond its matrices
             self.cause_model = replace(self.cause_model, model=model, rotor_limits=None)
@@ -192,16 +201,20 @@ class CauseCase:
 
     @cached_property
     def K_lqr(self) -> np.ndarray:
-        """The cause's own LQR (the solves' starting point), computed when first solved."""
+        """The cause's reference gains, the solves' starting point: its LQR (under ``city``
+        kept within the rotors' limits, :func:`reference_gain`); for a caller's model, its
+        LQR, computed when first solved."""
         return self._K_lqr if self._standard else lqr_gain(self.model)
 
-    def rotor_headroom_n(self, K: np.ndarray, index: int) -> float | None:
-        """Least rotor-command margin to saturation with ``K`` over window ``index`` (None
-        when the hazard model has no rotor limits)."""
+    def rotor_headroom_n(self, K: np.ndarray) -> float | None:
+        """Least rotor-command margin to saturation with ``K`` over every window (None when
+        the hazard model has no rotor limits): the longest window's, since every window starts
+        from the same onset set under the same disturbance, a shorter one is its prefix, and
+        the commands depend on the tracking error only, not on where the reference is."""
         limits = self.cause_model.rotor_limits
         if limits is None:
             return None
-        conops = self.window(index).conops
+        conops = self._template(self.longest)
         return rotor_headroom_n(self.model, K, limits, conops.initial_set, conops.disturbance,
                                 conops.horizon, conops.period_steps)  # fmt: skip
 

@@ -18,6 +18,7 @@ from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPool
 from dataclasses import dataclass, field, replace
 from typing import Any, TypeVar
 
+from prreach_gcs.domain import HazardModelName
 from prreach_gcs.maps.registry import NamedMap, load_map
 from prreach_gcs.mission import (
     DEFAULT_CRUISE_SPEED_M_S,
@@ -92,6 +93,7 @@ def make_request(
     map_name: str,
     threshold: float | None = None,
     loss_rate_per_h: float | None = None,
+    hazard_model: HazardModelName | None = None,
 ) -> AssessmentRequest:
     """A checked request (:class:`SubmissionError` for bad options or a bad mission file)."""
     if file_format not in FILE_FORMATS:
@@ -106,6 +108,7 @@ def make_request(
             loss_of_control_per_h=(
                 defaults.loss_of_control_per_h if loss_rate_per_h is None else loss_rate_per_h
             ),
+            hazard_model=defaults.hazard_model if hazard_model is None else hazard_model,
         )
     except ValueError as error:
         raise SubmissionError(str(error)) from error
@@ -134,6 +137,7 @@ def request_options(request: AssessmentRequest) -> dict[str, Any]:
     return {
         "map": request.map_name,
         "loss_of_control_per_h": request.config.loss_of_control_per_h,
+        "hazard_model": request.config.hazard_model,
         "cruise_speed_m_s": request.cruise_speed_m_s,
     }
 
@@ -148,6 +152,8 @@ def stored_request(
         defaults,
         threshold=record.threshold,
         loss_of_control_per_h=options.get("loss_of_control_per_h", defaults.loss_of_control_per_h),
+        # Submissions stored before the option existed were all assessed under "uniform".
+        hazard_model=options.get("hazard_model", "uniform"),
     )
     speed = options.get("cruise_speed_m_s", DEFAULT_CRUISE_SPEED_M_S)
     return AssessmentRequest(

@@ -15,10 +15,16 @@ requires.  :meth:`OnlinePlanner.risk_to_go` scores any gains over the rest of th
 Nothing here blocks or sleeps: the service runs it in a worker.
 
 A solve is split so that it can run in another process: :meth:`OnlinePlanner.request` is the
-mission's part (the CONOPS from the onset state, the reference gains: a few hundred floats),
-and :class:`OnlineSolver` holds what is the same for every mission (the maps, the models, the
-LQR gains).  The service's worker processes build their solver once, at start
-(:func:`install_solver`), and :func:`solve_in_worker` answers a request with it.
+mission's part (the CONOPS from the onset state, the cause's model and reference gains under the
+mission's hazard model: a few hundred floats), and :class:`OnlineSolver` holds what is the same
+for every mission (the maps, the nominal model and LQR).  The cause's model is the one its
+assessment scored (:func:`~prreach_gcs.service.exposure.mission_cause_model`, through the
+planner's :class:`~prreach_gcs.service.exposure.CauseCase`): under ``city`` it depends on the
+mission's altitude and wind, so it travels with the request rather than living in a worker.
+Under ``city`` a solution whose rotor commands leave ``[0, T_max]`` over the window carries no
+claim (its linear reach set is not the flight's) and is not flown.  The service's worker
+processes build their solver once, at start (:func:`install_solver`), and
+:func:`solve_in_worker` answers a request with it.
 """
 
 from __future__ import annotations
@@ -31,7 +37,8 @@ from typing import Any
 
 import numpy as np
 
-from prreach_gcs.engine.dynamics import N_STATES, Cause, WindModel, discrete_model, lqr_gain
+from prreach_gcs.engine.cause_models import CauseModel, mean_wind_at_m_s, rotor_headroom_n
+from prreach_gcs.engine.dynamics import N_STATES, Cause
 from prreach_gcs.engine.evaluation import Claim
 from prreach_gcs.engine.hazard import HazardMap
 from prreach_gcs.engine.pipeline import FitSettings, PrrCase, PrrResult
@@ -40,6 +47,7 @@ from prreach_gcs.engine.reach import Conops
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.mission import Mission, mission_legs
 from prreach_gcs.service.assessment import AssessmentConfig, CauseCase, with_off_map_density
+from prreach_gcs.service.exposure import mission_altitude_m, standard_model
 
 __all__ = [
     "ONLINE_FIT_RESOLUTION",
@@ -63,28 +71,42 @@ class OnlineSolution:
     outcome: str
     mission_time_s: float
     solution: PrrResult
+    rotor_headroom_n: float | None = None  # least rotor margin over the window (city)
 
     @property
     def K(self) -> np.ndarray:
         return self.solution.K
 
     @property
+    def saturates(self) -> bool:
+        return self.rotor_headroom_n is not None and self.rotor_headroom_n < 0
+
+    @property
     def claim(self) -> Claim:
-        return self.solution.claim
+        return Claim.NONE if self.saturates else self.solution.claim
 
     @property
     def verified(self) -> bool:
-        return self.solution.verified
+        return self.solution.verified and not self.saturates
+
+    def explain(self) -> str:
+        if not self.saturates:
+            return self.solution.explain()
+        return (f"{self.solution.explain()}; a rotor saturates ({self.rotor_headroom_n:.3g} N "
+                "of headroom): the linear reach set is not the flight's")  # fmt: skip
 
 
 @dataclass(frozen=True)
 class OnlineRequest:
-    """One online solve, as shipped to a worker: the onset state and the gains around it."""
+    """One online solve, as shipped to a worker: the onset state, the cause's model under the
+    mission's hazard model, and the gains around it."""
 
     cause: Cause
     outcome: str
     mission_time_s: float
     conops: Conops
+    cause_model: CauseModel  # the mission's (the assessment's) model of the cause
+    K_lqr: np.ndarray  # the cause's reference LQR under that model
     K_reference: np.ndarray  # what the solve starts from and stays close to
     K_current: np.ndarray | None  # what would fly without it (the improves_on_current yardstick)
     # The solver's anytime budget: ``budget_share`` of what is left until ``deadline_s`` (on
@@ -100,25 +122,23 @@ class OnlineRequest:
 
 
 class OnlineSolver:
-    """What every online solve needs whatever the mission: maps, models, LQR gains."""
+    """What every online solve needs whatever the mission: maps, the nominal model and LQR
+    (the thresholds' flight); the cause's model comes with each request."""
 
     def __init__(self, maps: Mapping[str, HazardMap], config: AssessmentConfig) -> None:
         self.config = config
         self.maps = with_off_map_density(maps)  # scored as the assessment scores them
-        self.nominal = discrete_model(Cause.NONE)
-        self.K_nom = lqr_gain(self.nominal)
-        self.models = {cause: discrete_model(cause) for cause in config.causes}
-        self.K_lqr = {cause: lqr_gain(model) for cause, model in self.models.items()}
+        self.nominal, self.K_nom = standard_model(Cause.NONE)
         self.fit = FitSettings(degree=config.surrogate_degree, resolution=ONLINE_FIT_RESOLUTION)
 
     def solve(self, request: OnlineRequest) -> OnlineSolution:
         """PRR-online for ``request`` through the engine's pipeline, on its anytime budget."""
         case = PrrCase(
             request.cause,
-            self.models[request.cause],
+            request.cause_model.model,
             self.nominal,
             request.conops,
-            self.K_lqr[request.cause],
+            request.K_lqr,
             self.K_nom,
             K_reference=request.K_reference,
         )
@@ -130,7 +150,17 @@ class OnlineSolver:
                 K_current=request.K_current,
                 time_budget_s=budget,
             )
-        return OnlineSolution(request.cause, request.outcome, request.mission_time_s, solution)
+        return OnlineSolution(request.cause, request.outcome, request.mission_time_s, solution,
+                              _headroom(request, solution.K))  # fmt: skip
+
+
+def _headroom(request: OnlineRequest, K: np.ndarray) -> float | None:
+    """The least rotor margin of ``K`` over the request's window (None: no rotor limits)."""
+    limits, conops = request.cause_model.rotor_limits, request.conops
+    if limits is None:
+        return None
+    return rotor_headroom_n(request.cause_model.model, K, limits, conops.initial_set,
+                            conops.disturbance, conops.horizon, conops.period_steps)  # fmt: skip
 
 
 _WORKER_SOLVER: OnlineSolver | None = None  # this worker process's, from install_solver
@@ -169,7 +199,7 @@ class OnlinePlanner:
         solves_in_workers: bool = False,
     ) -> None:
         self.config = config or AssessmentConfig()
-        # The maps, models and LQR gains of every mission (a service shares one solver).
+        # The maps and the nominal model of every mission (a service shares one solver).
         self.solver = solver or OnlineSolver(maps, self.config)
         # True when the executor given to :meth:`submit` is a pool of worker processes that
         # ran :func:`install_solver` with these maps and this config.
@@ -179,12 +209,14 @@ class OnlinePlanner:
         if not self.legs:
             raise ValueError("the mission has no leg to fly")
         self.nominal, self.K_nom = self.solver.nominal, self.solver.K_nom
-        self.models, self.K_lqr = self.solver.models, self.solver.K_lqr
+        # Each cause as the mission's assessment models it (its hazard model, altitude, wind).
+        self._cases = {c: CauseCase(c, self.legs, self.config) for c in self.config.causes}
+        self.models = {cause: case.model for cause, case in self._cases.items()}
+        self.K_lqr = {cause: case.K_lqr for cause, case in self._cases.items()}
         # The gains each online solve stays closest to: the cause's verified PRR-offline set,
-        # which was checked on every window of the mission, else the cause's LQR.
-        self.reference_gains = {c: self.K_lqr[c] for c in self.models} | dict(offline_sets or {})
+        # which was checked on every window of the mission, else the cause's reference LQR.
+        self.reference_gains = self.K_lqr | dict(offline_sets or {})
         self.end_time_s = self.legs[-1].start_time_s + self.legs[-1].duration_s
-        self._cases = {cause: CauseCase(cause, self.legs, self.config) for cause in self.models}
         self._measured_wind: dict[tuple[float, float], CauseCase] = {}  # the latest wind only
 
     def risk_to_go(
@@ -212,9 +244,19 @@ class OnlinePlanner:
             return self._cases[cause]
         wind = (float(wind_ned_m_s[0]), float(wind_ned_m_s[1]))
         if wind not in self._measured_wind:
-            config = replace(self.config, wind_m_s=wind)
-            self._measured_wind = {wind: CauseCase(cause, self.legs, config)}
+            config = replace(self.config, wind_m_s=self._assumed_wind(wind))
+            plan = self._cases[cause].plan
+            self._measured_wind = {wind: CauseCase(cause, self.legs, config, plan=plan)}
         return self._measured_wind[wind]
+
+    def _assumed_wind(self, measured: tuple[float, float]) -> tuple[float, float]:
+        """The configured wind that the measured one is: itself (``uniform``), or under
+        ``city`` the W20 whose mean-wind profile gives it at the mission's altitude (the
+        vehicle measures the wind where it flies)."""
+        if self.config.hazard_model != "city":
+            return measured
+        scale = mean_wind_at_m_s(1.0, mission_altitude_m(self.legs))
+        return (measured[0] / scale, measured[1] / scale)
 
     def reference_at(self, time_s: float) -> np.ndarray:
         """Reference NED position ``time_s`` into the mission (clamped to its ends)."""
@@ -251,22 +293,21 @@ class OnlinePlanner:
         error_state: np.ndarray | None,
         wind_ned_m_s: tuple[float, float] | None,
     ) -> Conops:
-        """The next ``horizon`` risk steps of reference from ``time_s``, from the state set."""
+        """The next ``horizon`` risk steps of reference from ``time_s``, from the state set:
+        the tracking error widened by the cause's onset box (the position uncertainty, or a
+        GPS glitch's under ``city``), under the cause's disturbance (the measured wind's)."""
         config = self.config
         times = time_s + np.arange(config.horizon + 1) * config.risk_period_s
         reference = np.array([self.reference_at(t)[:2] for t in times])
         center = np.zeros(N_STATES) if error_state is None else np.asarray(error_state, float)
-        disturbance = None
-        if cause is Cause.WIND:
-            wind = wind_ned_m_s if wind_ned_m_s is not None else config.wind_m_s
-            disturbance = WindModel().disturbance_set(*wind)
+        modelled = self._case(cause, wind_ned_m_s).cause_model
         return Conops(
-            initial_set=state_set(center, config.position_uncertainty_m),
+            initial_set=state_set(center, modelled.onset_half_width_m),
             horizon=config.horizon,
             period_steps=config.period_steps,
             reference_xy=reference,
             target_xy=reference[-1],
-            disturbance=disturbance,
+            disturbance=modelled.disturbance,
         )
 
     def request(
@@ -290,11 +331,14 @@ class OnlinePlanner:
         ``deadline_s`` and ``budget_share`` give the solver's anytime budget
         (:meth:`OnlineRequest.time_budget_s`).
         """
+        case = self._case(cause, wind_ned_m_s)
         return OnlineRequest(
             cause,
             outcome or self.config.primary_outcome,
             time_s,
             self.conops(cause, time_s, error_state, wind_ned_m_s),
+            case.cause_model,
+            case.K_lqr,
             self.reference_gains[cause],
             K_current,
             deadline_s,

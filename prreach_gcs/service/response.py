@@ -259,7 +259,7 @@ class HazardResponder:
             verified=solved.verified,
             claim=solved.claim.value,
             solve_time_s=solved.solution.solve_time_s,
-            explanation=solved.solution.explain(),
+            explanation=solved.explain(),
             # Risk-to-go over the online horizon before and after, weighted by the chance of
             # losing control in each step like the assessment's (unweighted, a city is ~1).
             risk_before=_risk(solved.solution.baseline, self.planner.config.step_crash_probability),

@@ -126,5 +126,5 @@ def test_city_windows_must_hold_the_gps_glitchs_recovery():
 def test_rotor_headroom_is_reported_only_with_rotor_limits():
     K = lqr_gain(discrete_model(Cause.NONE))
     city = CauseCase(Cause.ROTOR, _legs(), replace(CONFIG, hazard_model="city"))
-    assert city.rotor_headroom_n(K, 0) is not None
-    assert CauseCase(Cause.ROTOR, _legs(), CONFIG).rotor_headroom_n(K, 0) is None
+    assert city.rotor_headroom_n(K) is not None
+    assert CauseCase(Cause.ROTOR, _legs(), CONFIG).rotor_headroom_n(K) is None

@@ -24,6 +24,7 @@ from prreach_gcs.api.schemas import (
     Page,
 )
 from prreach_gcs.api.views import assessment_detail_json, assessment_summary
+from prreach_gcs.domain import HazardModelName
 from prreach_gcs.service.jobs import (
     AssessmentQueue,
     AssessmentRequest,
@@ -89,6 +90,13 @@ async def submit_assessment(
     loss_rate: Annotated[
         float | None, Query(gt=0, description="loss-of-control rate per flight hour")
     ] = None,
+    hazard_model: Annotated[
+        HazardModelName | None,
+        Query(
+            description="what each cause does: city (sourced, the default) or uniform "
+            "(the paper's); see docs/engine.md"
+        ),
+    ] = None,
     name: Annotated[str | None, Query(max_length=200, description="the file's name")] = None,
 ) -> AssessmentAccepted:
     media_type = request.headers.get("content-type", "").split(";")[0].strip().lower()
@@ -107,6 +115,7 @@ async def submit_assessment(
             map_name=map,
             threshold=threshold,
             loss_rate_per_h=loss_rate,
+            hazard_model=hazard_model,
         )
         record = await _submit(queue, job, caller.token.operator)
     except SubmissionError as error:
