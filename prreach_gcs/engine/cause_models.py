@@ -317,7 +317,9 @@ def reference_gain(cause_model: CauseModel, horizon: int, period_steps: int) -> 
     :data:`WEIGHT_TOLERANCE`; the gains returned are always the bracket's feasible end, so
     their headroom is checked, not assumed.  A larger ``R`` asks less of the rotors (the
     headroom grows with it until the slower loop's larger error eats the margin).  No rotor
-    limits (``uniform``), or an LQR that keeps headroom already: the LQR itself.
+    limits (``uniform``), an LQR that keeps headroom already, or no factor up to
+    ``2^MAX_DOUBLINGS`` that does (the PRR-offline sets are then reported as saturating, not
+    verified): the LQR itself.
     """
     model, limits = cause_model.model, cause_model.rotor_limits
     K = lqr_gain(model)
@@ -333,11 +335,8 @@ def reference_gain(cause_model: CauseModel, horizon: int, period_steps: int) -> 
     low, high = 1.0, 1.0
     margin, K_high = headroom(high)
     while margin < 0:
-        if high >= 2.0**MAX_DOUBLINGS:
-            raise ArgumentError(
-                f"no input weight up to {high:g} x R keeps the {cause_model.cause} cause's "
-                f"rotor commands within [0, {limits.max_thrust_n:g} N]"
-            )
+        if high >= 2.0**MAX_DOUBLINGS:  # e.g. a position box of tens of metres
+            return K  # no weight keeps the rotors inside: its sets are reported saturating
         low, high = high, 2.0 * high
         margin, K_high = headroom(high)
     while high / low > 1.0 + WEIGHT_TOLERANCE:

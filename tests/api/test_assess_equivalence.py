@@ -31,10 +31,12 @@ def cli_results(tmp_path_factory) -> dict[str, dict]:
     return results
 
 
-def submit_and_wait(client, name: str, media_type: str, timeout_s: float = 240.0) -> dict:
+def submit_and_wait(
+    client, name: str, media_type: str, timeout_s: float = 240.0, **options: str
+) -> dict:
     body = (ROOT / "missions" / name).read_bytes()
-    response = client.post("/api/v1/assessments", params={"name": name}, content=body,
-                           headers={"content-type": media_type})  # fmt: skip
+    response = client.post("/api/v1/assessments", params={"name": name, **options},
+                           content=body, headers={"content-type": media_type})  # fmt: skip
     assert response.status_code == 202, response.text
     assert response.json()["status"] == "queued"
     location = response.headers["location"]
@@ -79,3 +81,21 @@ def test_api_assessment_equals_the_cli(api, cli_results, name):
     lon, lat = geometry["features"][0]["geometry"]["coordinates"][0]
     assert 39.9 < lat < 40.0 and -75.2 < lon < -75.1  # Center City East, in WGS84
     assert plot.headers["content-type"] == "image/png" and len(plot.content) > 10_000
+
+
+def test_the_hazard_model_option_is_assessed_and_stored(api, tmp_path):
+    """``?hazard_model=uniform`` assesses as ``assess --hazard-model uniform`` does, and the
+    assessment stores it (its options, its result's assumptions); the default is city."""
+    name = "center_city_east_short_hop.plan"
+    target = tmp_path / "uniform.json"
+    code = main(["assess", str(ROOT / "missions" / name), "--hazard-model", "uniform",
+                 "--json", str(target)])  # fmt: skip
+    assert code in (0, 1)
+    expected = json.loads(target.read_text())
+    with api.client(api.token("operator", "acme")) as client:
+        detail = submit_and_wait(client, name, "application/json", hazard_model="uniform")
+    assert detail["status"] == "done", detail["error"]
+    assert detail["result"]["assumptions"]["hazard_model"] == "uniform"
+    assert detail["risk"] == pytest.approx(expected["risk"], rel=0, abs=1e-12)
+    record = api.store.assessment(detail["id"])
+    assert record.options["hazard_model"] == "uniform"

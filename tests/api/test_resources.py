@@ -146,6 +146,21 @@ def test_bad_query_is_a_422_problem_naming_the_parameter(regulator, path, params
     assert any(named in error["location"] for error in problem["errors"])
 
 
+def test_an_unknown_hazard_model_is_a_422_problem_and_the_option_is_in_the_openapi(api, acme):
+    response = acme.post(
+        "/api/v1/assessments", params={"hazard_model": "suburb"}, content=PLAN_TEXT,
+        headers={"content-type": "application/json"},
+    )  # fmt: skip
+    assert response.status_code == 422 and response.headers["content-type"] == PROBLEM
+    assert any("hazard_model" in error["location"] for error in response.json()["errors"])
+    with api.client() as client:
+        spec = client.get("/api/v1/openapi.json").json()
+    parameters = spec["paths"]["/api/v1/assessments"]["post"]["parameters"]
+    (option,) = [p for p in parameters if p["name"] == "hazard_model"]
+    choices = option["schema"].get("anyOf", [option["schema"]])
+    assert {value for choice in choices for value in choice.get("enum", [])} == {"uniform", "city"}
+
+
 def test_unknown_ids_are_404_problems(regulator):
     for path in ("/api/v1/vehicles/999999", "/api/v1/assessments/999999", "/api/v1/nowhere"):
         response = regulator.get(path)

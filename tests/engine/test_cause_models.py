@@ -19,6 +19,7 @@ from prreach_gcs.engine.cause_models import (
     gps_glitch_m,
     mean_wind_at_m_s,
     recovery_horizon_s,
+    reference_gain,
     rotor_headroom_n,
     rotor_mixer,
 )
@@ -171,3 +172,25 @@ def test_an_aggressive_gain_set_has_negative_headroom() -> None:
                             25, 10) < 0  # fmt: skip
     assert rotor_headroom_n(rotor.model, K_NOM, rotor.rotor_limits, initial, rotor.disturbance,
                             25, 10) > 0  # fmt: skip
+
+
+@pytest.mark.parametrize("cause", [Cause.ROTOR, Cause.SENSOR, Cause.WIND])
+def test_the_reference_gain_is_the_least_weighted_lqr_that_keeps_rotor_headroom(cause) -> None:
+    """The deficient rotor's LQR saturates; its reference gain keeps every command inside
+    with the least input weight the bisection brackets (a margin of under 0.02 N, where a
+    10 x R LQR still saturates and 20 x R has 0.11 N).  A cause whose LQR keeps headroom, and
+    the uniform model, which has no rotor limits, keep their LQR."""
+    modelled = cause_model(cause, "city")
+    assert modelled.rotor_limits is not None
+    initial = position_box(np.zeros(2), modelled.onset_half_width_m)
+    K = reference_gain(modelled, 25, 10)
+    headroom = rotor_headroom_n(modelled.model, K, modelled.rotor_limits, initial,
+                                modelled.disturbance, 25, 10)  # fmt: skip
+    assert headroom >= 0
+    own = lqr_gain(modelled.model)
+    if cause is Cause.ROTOR:
+        assert headroom < 0.02 and not np.allclose(K, own)
+    else:
+        np.testing.assert_array_equal(K, own)
+    uniform = cause_model(cause, "uniform")
+    np.testing.assert_array_equal(reference_gain(uniform, 25, 10), lqr_gain(uniform.model))

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from prreach_gcs.engine.dynamics import Cause
-from prreach_gcs.engine.evaluation import Claim
 from prreach_gcs.engine.hazard import GridMap
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.mission import Command, Home, Mission, MissionItem, mission_legs
@@ -148,10 +147,12 @@ def test_offline_gain_sets_are_solved_and_rechecked():
         assert gain_set.message
 
 
-def test_a_gain_set_that_saturates_a_rotor_is_not_verified():
-    """The linear reach set is the flight's only without saturation: on the city model the
-    deficient rotor's own LQR drives its weak rotor past 0..T_max from a 5 m box, so its
-    gains, though they meet every threshold, are not called verified and do not fly."""
+def test_the_rotor_offline_set_keeps_rotor_headroom_and_is_verified_under_city():
+    """The linear reach set is the flight's only without saturation.  The deficient rotor's
+    own LQR drives its weak rotor past 0..T_max from a 5 m box (-5.13 N); its reference gain
+    under city keeps every command inside (engine.cause_models.reference_gain), so its
+    PRR-offline set is verified with its headroom checked, and flies.  A set that saturates
+    is still not verified."""
     values = np.zeros((40, 40))
     values[:, 21:] = 1.0
     grid = GridMap((-100.0, 300.0, -200.0, 200.0), values)
@@ -160,13 +161,12 @@ def test_a_gain_set_that_saturates_a_rotor_is_not_verified():
     result = assess_mission(mission((0.0, 0.0), (150.0, 0.0)), {"person": grid}, FRAME,
                             config=config)  # fmt: skip
     (gain_set,) = result.gain_sets
-    assert gain_set.rotor_headroom_n is not None and gain_set.rotor_headroom_n < 0
-    assert not gain_set.verified and "a rotor saturates" in gain_set.message
-    prr, nominal = (result.leg_risks[g][Cause.ROTOR]["person"] for g in ("prr", "nominal"))
-    assert np.array_equal(prr, nominal)  # the nominal gains fly
+    assert gain_set.rotor_headroom_n is not None and gain_set.rotor_headroom_n >= 0
+    assert gain_set.verified, gain_set.message
+    assert result.scored_gains == "prr"
     assert result.to_dict()["assumptions"]["hazard_model"] == "city"
-    held = replace(gain_set, rotor_headroom_n=0.0)
-    assert held.verified is (gain_set.claim is Claim.MEETS_THRESHOLDS)
+    saturating = replace(gain_set, rotor_headroom_n=-0.1)
+    assert not saturating.verified
 
 
 def test_missing_primary_outcome_and_empty_missions_are_refused():

@@ -127,4 +127,5 @@ def test_rotor_headroom_is_reported_only_with_rotor_limits():
     K = lqr_gain(discrete_model(Cause.NONE))
     city = CauseCase(Cause.ROTOR, _legs(), replace(CONFIG, hazard_model="city"))
     assert city.rotor_headroom_n(K) is not None
-    assert CauseCase(Cause.ROTOR, _legs(), CONFIG).rotor_headroom_n(K) is None
+    uniform = replace(CONFIG, hazard_model="uniform")
+    assert CauseCase(Cause.ROTOR, _legs(), uniform).rotor_headroom_n(K) is None

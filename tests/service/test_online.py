@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from prreach_gcs.engine.dynamics import Cause
+from prreach_gcs.engine.dynamics import Cause, WindModel
+from prreach_gcs.engine.evaluation import Claim, evaluate_gain
 from prreach_gcs.engine.hazard import GridMap
 from prreach_gcs.mission import Mission
 from prreach_gcs.service.assessment import AssessmentConfig, assess_mission
-from prreach_gcs.service.online import OnlinePlanner
+from prreach_gcs.service.online import OnlinePlanner, OnlineSolver
 
 from .test_assessment import FRAME, mission
 
@@ -19,6 +22,7 @@ VALUES = np.zeros((40, 40))
 VALUES[:, 21:] = 1.0
 MAPS = {"person": GridMap((-100.0, 300.0, -200.0, 200.0), VALUES)}
 CONFIG = AssessmentConfig(period_steps=10, horizon=25)
+CITY = replace(CONFIG, hazard_model="city")
 
 
 @pytest.fixture(scope="module")
@@ -87,3 +91,57 @@ def test_risk_to_go_from_takeoff_is_the_assessments_and_shrinks_along_the_route(
     assert risk[0] == pytest.approx(whole, rel=1e-9)
     assert risk[0] >= risk[1] >= risk[2] >= 0.0
     assert planner.risk_to_go(cause, planner.K_nom, time_s=planner.end_time_s + 1.0) == 0.0
+
+
+@pytest.fixture(scope="module")
+def city_planner():
+    return OnlinePlanner(MISSION, MAPS, FRAME, config=CITY)
+
+
+@pytest.mark.parametrize("cause", [Cause.ROTOR, Cause.SENSOR, Cause.WIND])
+def test_online_requests_carry_the_cause_model_the_assessment_scored(city_planner, cause):
+    """One cause model before takeoff and in flight: under city the request's matrices,
+    reference LQR, disturbance and onset box are the assessment's for the same mission."""
+    assessment = assess_mission(MISSION, MAPS, FRAME, config=replace(CITY, solve_gains=False))
+    case = assessment.cases[cause]
+    request = city_planner.request(cause, time_s=12.0)
+    for name in ("A", "B", "Bw"):
+        np.testing.assert_array_equal(getattr(request.cause_model.model, name),
+                                      getattr(case.model, name))  # fmt: skip
+    np.testing.assert_array_equal(request.K_lqr, case.K_lqr)
+    np.testing.assert_array_equal(city_planner.K_lqr[cause], case.K_lqr)
+    assert request.cause_model.rotor_limits is not None
+    expected, got = case.window(0).conops, request.conops
+    assert (got.disturbance is None) is (expected.disturbance is None)
+    if expected.disturbance is not None:
+        np.testing.assert_array_equal(got.disturbance.center, expected.disturbance.center)
+        np.testing.assert_array_equal(got.disturbance.generators,
+                                      expected.disturbance.generators)  # fmt: skip
+    half_widths = np.abs(got.initial_set.generators).sum(axis=1)[:2]
+    np.testing.assert_array_equal(half_widths, case.cause_model.onset_half_width_m)
+
+
+def test_a_workers_solver_solves_on_the_requests_model(city_planner):
+    """A worker's solver is built once, whatever the missions: the city rotor's solve is on
+    the shipped model (its exact step risks are that model's), with its rotor headroom
+    checked (a saturating solution carries no claim)."""
+    _, north, _ = city_planner.legs
+    request = city_planner.request(Cause.ROTOR, time_s=north.start_time_s + 5.0)
+    solved = OnlineSolver(MAPS, replace(CONFIG, hazard_model="uniform")).solve(request)
+    city = evaluate_gain(request.cause_model.model, request.conops, solved.K,
+                         MAPS["person"], MAPS["person"])  # fmt: skip
+    np.testing.assert_allclose(solved.solution.result.exact_steps, city.exact_steps, rtol=1e-9)
+    assert solved.rotor_headroom_n is not None
+    if solved.rotor_headroom_n < 0:
+        assert solved.claim is Claim.NONE and not solved.verified
+        assert "a rotor saturates" in solved.explain()
+    else:
+        assert solved.claim is solved.solution.claim
+
+
+def test_the_measured_wind_is_the_mean_wind_where_the_vehicle_flies(city_planner):
+    """Under city the configured wind is W20 (20 ft above ground); the vehicle measures the
+    wind at its height, so the wind cause's mean disturbance is the measured wind's."""
+    conops = city_planner.conops(Cause.WIND, 12.0, None, (0.0, 6.0))
+    assert conops.disturbance is not None
+    np.testing.assert_allclose(conops.disturbance.center, WindModel().mean(0.0, 6.0))
