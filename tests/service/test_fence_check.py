@@ -22,7 +22,9 @@ from prreach_gcs.service.errors import BadInputError
 from prreach_gcs.service.fence_check import check_fence, fence_breaches, fence_line, plan_fence
 
 FRAME = LocalFrame(39.9469, -75.1524, 0.0)
-CONFIG = AssessmentConfig(period_steps=20, horizon=10, solve_gains=False)
+# Every cause from the same 5 m box (the uniform model), the geometry the tests work out by
+# hand; under city the GPS glitch starts from 15 m (tests/service/test_exposure.py).
+CONFIG = AssessmentConfig(period_steps=20, horizon=10, solve_gains=False, hazard_model="uniform")
 
 
 def deg(north: float, east: float) -> tuple[float, float]:

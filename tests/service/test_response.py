@@ -58,6 +58,9 @@ class FakeSolved:
     def solution(self) -> FakeGainSolution:
         return FakeGainSolution(self.verified)
 
+    def explain(self) -> str:
+        return self.solution.explain()
+
 
 @dataclass
 class FakePlanner:
@@ -71,8 +74,8 @@ class FakePlanner:
     requests: list[dict] = field(default_factory=list)
 
     def request(self, cause, *, time_s, K_current, deadline_s, budget_share, **_):
-        return OnlineRequest(cause, "person", time_s, None, None, K_current, deadline_s,
-                             budget_share)  # fmt: skip
+        return OnlineRequest(cause, "person", time_s, None, None, None, None, K_current,
+                             deadline_s, budget_share)  # fmt: skip
 
     def submit(self, executor, request):
         return executor.submit(self._start, request)
