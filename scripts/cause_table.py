@@ -5,8 +5,9 @@
 Per mission and cause: the risk (person or building, ``1 - prod (1 - q p_k)``) with the
 nominal gains under each hazard model and its change, then why: the footprints' mean
 half-width over a window (a step's risk is the mean density over its footprint), the nominal
-gains' least rotor headroom under the city model, and whether the cause's PRR-offline gains
-are verified (city: only without saturation).  The map is the default one (Center City East).
+gains' least rotor headroom under the city model, whether the cause's PRR-offline gains
+are verified (city: only without saturation) and their least rotor headroom.  The map is the
+default one (Center City East).
 """
 
 from __future__ import annotations
@@ -52,6 +53,13 @@ def verified(assessment: MissionAssessment, cause: Cause) -> str:
     return "/".join("yes" if g.verified else "no" for g in sets) or "-"
 
 
+def prr_headroom(assessment: MissionAssessment, cause: Cause) -> str:
+    """The PRR-offline sets' least rotor headroom over every window, per outcome (city)."""
+    sets = [g for g in assessment.gain_sets if g.cause is cause]
+    return "/".join("-" if g.rotor_headroom_n is None else f"{g.rotor_headroom_n:.3f}"
+                    for g in sets) or "-"  # fmt: skip
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("missions", nargs="*", type=Path, default=MISSIONS)
@@ -61,9 +69,10 @@ def main() -> int:
     print(
         "| mission | cause | risk uniform | risk city | change | half-width m uniform -> "
         "city | centre offset m uniform -> city | K_nom rotor headroom N (city) | "
-        "PRR verified person/building uniform; city |"
+        "PRR verified person/building uniform; city | PRR rotor headroom N person/building "
+        "(city) |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|---|")  # fmt: skip
     for path in args.missions:
         mission = load_mission(path)
         results = {
@@ -83,11 +92,12 @@ def main() -> int:
             offsets = " -> ".join(f"{mean_offset_m(r, cause):.2f}" for r in (uniform, city))
             print(f"| {path.stem} | {cause} | {before:.4e} | {after:.4e} | "
                   f"{(after / before - 1) * 100:+.2f} % | {widths} | {offsets} | {headroom:.3f} | "
-                  f"{verified(uniform, cause)}; {verified(city, cause)} |")  # fmt: skip
+                  f"{verified(uniform, cause)}; {verified(city, cause)} | "
+                  f"{prr_headroom(city, cause)} |")  # fmt: skip
         spread = [cause_risk(city, "nominal", c) for c in HAZARD_CAUSES]
         print(
             f"| {path.stem} | (spread of the causes, city) | | | "
-            f"{(max(spread) / min(spread) - 1) * 100:.2f} % | | | | |"
+            f"{(max(spread) / min(spread) - 1) * 100:.2f} % | | | | | |"
         )
     print(
         f"\nmap: default; wind {AssessmentConfig().wind_m_s} m/s (city: W20); "
