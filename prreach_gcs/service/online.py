@@ -211,7 +211,6 @@ class OnlinePlanner:
         self.nominal, self.K_nom = self.solver.nominal, self.solver.K_nom
         # Each cause as the mission's assessment models it (its hazard model, altitude, wind).
         self._cases = {c: CauseCase(c, self.legs, self.config) for c in self.config.causes}
-        self.models = {cause: case.model for cause, case in self._cases.items()}
         self.K_lqr = {cause: case.K_lqr for cause, case in self._cases.items()}
         # The gains each online solve stays closest to: the cause's verified PRR-offline set,
         # which was checked on every window of the mission, else the cause's reference LQR.

@@ -539,9 +539,9 @@ class VehicleSession:
             mission, self.map.maps, self.frame, config=config, offline_sets=verified,
             solver=self.solver, solves_in_workers=self.work.in_processes,
         )  # fmt: skip
-        # Without a verified offline set the cause's own LQR is the fallback: stable under the
-        # cause's dynamics, though not risk-bounded; the stored assessment says which cause
-        # has a verified set.
+        # Without a verified offline set the cause's reference LQR (under city, kept within the
+        # rotors' limits) is the fallback: stable under the cause's dynamics, though not
+        # risk-bounded; the stored assessment says which cause has a verified set.
         fallback = {cause: verified.get(cause, K) for cause, K in self.planner.K_lqr.items()}
         claims = {cause: Claim.MEETS_THRESHOLDS for cause in verified}
         # Reports (seconds of numerics) in a worker process too, on its copy of this planner.

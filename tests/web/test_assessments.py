@@ -77,6 +77,19 @@ def submitted_report(dashboard, open_tab, mission: Path):
     return page.get_by_test_id("assessment-report")
 
 
+def test_the_form_submits_the_chosen_hazard_model(dashboard, open_tab):
+    page = open_tab(dashboard.url).login(dashboard.tokens["operator"], "#/assessments")
+    form = page.get_by_test_id("control-submit-assessment")
+    form.locator('input[name="mission"]').set_input_files(
+        MISSIONS / "center_city_east_short_hop.plan"
+    )
+    form.locator('select[name="hazard_model"]').select_option("uniform")
+    form.locator('button[type="submit"]').click()
+    expect(page.get_by_test_id("submit-message")).to_contain_text("assessment #")
+    (record,) = dashboard.store.assessments()
+    assert record.options["hazard_model"] == "uniform"
+
+
 def test_the_report_says_why_a_mission_off_the_map_is_rejected(dashboard, open_tab, tmp_path):
     hop = (MISSIONS / "independence-mall-hop.waypoints").read_text()
     nyc = tmp_path / "nyc.waypoints"  # the same hop in Manhattan, far off the Philadelphia map

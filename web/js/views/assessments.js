@@ -49,10 +49,15 @@ function uploadForm(submitted) {
   const file = h("input", { type: "file", name: "mission", accept: ".plan,.waypoints,.txt", required: true });
   const threshold = h("input", { type: "number", name: "threshold", min: "0", max: "1", step: "any",
                                  placeholder: "default", "aria-label": "threshold" });
+  // What each cause does (docs/engine.md): the sourced city model, or the paper's.
+  const hazardModel = h("select", { name: "hazard_model", "aria-label": "hazard model" },
+    h("option", { value: "city" }, "city (sourced)"),
+    h("option", { value: "uniform" }, "uniform (the paper's)"));
   const message = h("p", { class: "muted", role: "status", "data-testid": "submit-message" });
   const form = h("form", { class: "controls upload", "data-testid": "control-submit-assessment" },
     h("label", {}, "Mission (.plan or QGC WPL 110) ", file),
     h("label", {}, "Threshold (risk per flight) ", threshold),
+    h("label", {}, "Hazard model ", hazardModel),
     h("button", { type: "submit" }, "Assess"),
     message);
   form.addEventListener("submit", async (event) => {
@@ -61,7 +66,9 @@ function uploadForm(submitted) {
     if (!chosen) return;
     const text = await chosen.text();
     const type = chosen.name.endsWith(".plan") ? "application/json" : "text/plain";
-    const query = threshold.value ? `?threshold=${encodeURIComponent(threshold.value)}` : "";
+    const options = new URLSearchParams({ hazard_model: hazardModel.value });
+    if (threshold.value) options.set("threshold", threshold.value);
+    const query = `?${options}`;
     message.className = "muted";
     message.textContent = `submitting ${chosen.name}…`;
     try {
