@@ -219,10 +219,12 @@ def running_sim(
 
 class SimPool:
     """Simulators started on demand (each returned once it has bound its ports) and all stopped
-    by :meth:`close` (a test fixture's body)."""
+    by :meth:`close` (a test fixture's body); ``base_args`` go to every one (e.g. the hazard
+    model of the service it flies for)."""
 
-    def __init__(self, log_dir: Path) -> None:
+    def __init__(self, log_dir: Path, base_args: tuple[str, ...] = ()) -> None:
         self.log_dir = log_dir
+        self.base_args = base_args
         self._running: list[tuple[SimProcess, InstanceClaim]] = []
 
     def start(
@@ -234,7 +236,7 @@ class SimPool:
             speed=speed,
             seed=seed,
             log_path=self.log_dir / f"sim-{claim.instance}.log",
-            extra_args=extra_args,
+            extra_args=(*self.base_args, *extra_args),
         )
         self._running.append((sim.start(), claim))  # close() stops it even if it never binds
         return sim.wait_ready()

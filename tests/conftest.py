@@ -32,6 +32,7 @@ import sqlalchemy
 from prreach_gcs.link import MavlinkEndpoint, wait_for
 from prreach_gcs.maps import philadelphia as phl
 from prreach_gcs.maps.registry import DATA_ENV
+from prreach_gcs.service.assessment_config import AssessmentConfig
 from prreach_gcs.store import Store, create_store
 from sim.harness import SimPool, SimProcess
 
@@ -153,6 +154,19 @@ FIRST_HEARTBEAT_S = 60.0
 def sims(tmp_path) -> Iterator[SimPool]:
     """Start simulators with ``sims.start(...)``: each is returned once it has bound its ports."""
     pool = SimPool(tmp_path)
+    yield pool
+    pool.close()
+
+
+# What a simulator flying for the service is started with: the causes the service assesses, so
+# that the engine's reach sets are the flight's (the demo starts its simulator so too).
+SERVICE_SIM_ARGS = ("--hazard-model", AssessmentConfig().hazard_model)
+
+
+@pytest.fixture
+def service_sims(tmp_path) -> Iterator[SimPool]:
+    """:func:`sims` for tests of the service: every simulator flies the service's hazard model."""
+    pool = SimPool(tmp_path, SERVICE_SIM_ARGS)
     yield pool
     pool.close()
 

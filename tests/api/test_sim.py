@@ -49,9 +49,9 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.fixture
-def linked(sims, store):
+def linked(service_sims, store):
     """A simulator, the ground service with its API, and an operator's MAVLink link."""
-    sim = sims.start(speed=1.0, extra_args=("--home", MALL_HOME))
+    sim = service_sims.start(speed=1.0, extra_args=("--home", MALL_HOME))
     config = ServiceConfig(
         assessment=AssessmentConfig(threshold=1e-4, period_steps=20, horizon=10),
         hazards=HazardConfig(wind_threshold_m_s=6.0),

@@ -59,8 +59,10 @@ def link(sim, client: str, vehicle: str) -> MavlinkEndpoint:
     return endpoint
 
 
-def test_a_killed_leaseholder_is_replaced_and_the_next_hazard_answered(sims, postgres_database):
-    sim = sims.start(speed=1.0, extra_args=("--home", MALL_HOME))
+def test_a_killed_leaseholder_is_replaced_and_the_next_hazard_answered(
+    service_sims, postgres_database
+):
+    sim = service_sims.start(speed=1.0, extra_args=("--home", MALL_HOME))
     vehicle = 1 + sim.instance
     lease = vehicle_lease_key(vehicle)
     database = postgres_database

@@ -20,8 +20,8 @@ from tests.service.test_service_sim import (
 )
 
 
-def test_a_mission_replaced_while_armed_is_reassessed_at_once(sims, tmp_path):
-    sim = sims.start(speed=1.0, extra_args=("--home", MALL_HOME))
+def test_a_mission_replaced_while_armed_is_reassessed_at_once(service_sims, tmp_path):
+    sim = service_sims.start(speed=1.0, extra_args=("--home", MALL_HOME))
     url = f"udpin:127.0.0.1:{sim.ports['gcs_client']}"
     store = create_store(f"sqlite:///{tmp_path / 'service.db'}")
     service = GroundService(

@@ -15,8 +15,8 @@ from prreach_gcs.store import EventKind, create_store
 from tests.service.test_service_sim import MALL, MALL_HOME, SERVICE_SYSID, wait_until
 
 
-def test_a_hazard_during_the_assessment_is_answered_after_it(sims, tmp_path):
-    sim = sims.start(speed=1.0, extra_args=("--home", MALL_HOME))
+def test_a_hazard_during_the_assessment_is_answered_after_it(service_sims, tmp_path):
+    sim = service_sims.start(speed=1.0, extra_args=("--home", MALL_HOME))
     url, vehicle = f"udpin:127.0.0.1:{sim.ports['gcs_client']}", 1 + sim.instance
     store = create_store(f"sqlite:///{tmp_path / 'service.db'}")
     config = ServiceConfig(  # with gain solves: the assessment takes seconds

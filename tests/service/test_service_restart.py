@@ -27,8 +27,8 @@ FAST = ServiceConfig(
 )
 
 
-def test_a_flight_left_open_is_closed_and_the_next_flight_gets_its_mission(sims, tmp_path):
-    sim = sims.start(speed=1.0, extra_args=("--home", MALL_HOME))
+def test_a_flight_left_open_is_closed_and_the_next_flight_gets_its_mission(service_sims, tmp_path):
+    sim = service_sims.start(speed=1.0, extra_args=("--home", MALL_HOME))
     vehicle, url = 1 + sim.instance, f"udpin:127.0.0.1:{sim.ports['gcs_client']}"
     store = create_store(f"sqlite:///{tmp_path / 'service.db'}")
     # What kill -9 of the last service left: the vehicle's flight, never ended.
@@ -58,8 +58,8 @@ def test_a_flight_left_open_is_closed_and_the_next_flight_gets_its_mission(sims,
         store.dispose()
 
 
-def test_a_bad_home_position_is_one_log_line(sims, tmp_path, caplog):
-    sim = sims.start(speed=1.0)
+def test_a_bad_home_position_is_one_log_line(service_sims, tmp_path, caplog):
+    sim = service_sims.start(speed=1.0)
     vehicle, url = 1 + sim.instance, f"udpin:127.0.0.1:{sim.ports['gcs_client']}"
     store = create_store(f"sqlite:///{tmp_path / 'service.db'}")
     service = GroundService(
@@ -85,7 +85,7 @@ def test_a_bad_home_position_is_one_log_line(sims, tmp_path, caplog):
         store.dispose()
 
 
-def test_a_restarted_service_answers_a_hazard_at_once_with_the_stored_sets(sims, tmp_path):
+def test_a_restarted_service_answers_a_hazard_at_once_with_the_stored_sets(service_sims, tmp_path):
     config = ServiceConfig(  # with gain solves: the re-assessment takes seconds
         assessment=AssessmentConfig(period_steps=20, horizon=10, solve_gains=True),
         hazards=HazardConfig(wind_threshold_m_s=6.0),
@@ -93,7 +93,7 @@ def test_a_restarted_service_answers_a_hazard_at_once_with_the_stored_sets(sims,
         # (with the usual 50 ms the anytime solver's set may already be in).
         response_deadline_s=1e-6,
     )
-    sim = sims.start(speed=1.0, extra_args=("--home", MALL_HOME))
+    sim = service_sims.start(speed=1.0, extra_args=("--home", MALL_HOME))
     vehicle, url = 1 + sim.instance, f"udpin:127.0.0.1:{sim.ports['gcs_client']}"
     store = create_store(f"sqlite:///{tmp_path / 'service.db'}")
     operator = MavlinkEndpoint(

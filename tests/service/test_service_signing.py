@@ -18,12 +18,14 @@ from tests.service.test_service_sim import (
 )
 
 
-def test_a_signed_link_answers_a_hazard_with_verified_gains(sims, tmp_path):
+def test_a_signed_link_answers_a_hazard_with_verified_gains(service_sims, tmp_path):
     key = os.urandom(32)
     key_file = tmp_path / "gcs.key"
     key_file.write_text(key.hex())
     key_file.chmod(0o600)
-    sim = sims.start(speed=1.0, extra_args=("--home", MALL_HOME, "--signing-key", str(key_file)))
+    sim = service_sims.start(
+        speed=1.0, extra_args=("--home", MALL_HOME, "--signing-key", str(key_file))
+    )
     url = f"udpin:127.0.0.1:{sim.ports['gcs_client']}"
     store = create_store(f"sqlite:///{tmp_path / 'service.db'}")
     service = GroundService([url], store=store, hazard_map=load_map("default"), config=FAST,

@@ -50,8 +50,8 @@ def wait_until(condition, timeout_s: float, what: str, store=None, sim=None):
         raise AssertionError(f"{timeout}\n{timeline}\n{log}") from None
 
 
-def start(sims, tmp_path, *, threshold: float, home: str | None, solve_gains: bool = True):
-    sim = sims.start(speed=1.0, extra_args=("--home", home) if home else ())
+def start(service_sims, tmp_path, *, threshold: float, home: str | None, solve_gains: bool = True):
+    sim = service_sims.start(speed=1.0, extra_args=("--home", home) if home else ())
     store = create_store(f"sqlite:///{tmp_path / 'service.db'}")
     config = ServiceConfig(
         assessment=AssessmentConfig(
@@ -75,10 +75,10 @@ def start(sims, tmp_path, *, threshold: float, home: str | None, solve_gains: bo
 
 
 @pytest.fixture
-def running(sims, tmp_path, request):
+def running(service_sims, tmp_path, request):
     threshold, home, solve_gains = request.param
     sim, store, service, operator = start(
-        sims, tmp_path, threshold=threshold, home=home, solve_gains=solve_gains
+        service_sims, tmp_path, threshold=threshold, home=home, solve_gains=solve_gains
     )
     yield sim, store, service, operator
     operator.close()

@@ -11,6 +11,7 @@ from prreach_gcs.maps import load_map
 from prreach_gcs.service.server import GroundService
 from prreach_gcs.store import EventKind, create_store
 from sim.harness import SimProcess, claim_instance
+from tests.conftest import SERVICE_SIM_ARGS
 from tests.service.test_service_restart import FAST
 from tests.service.test_service_sim import (
     MALL_HOME,
@@ -28,7 +29,7 @@ WIND = {"time_usec": 0, "wind_x": 0.0, "wind_y": 25.0, "wind_z": 0.0, "var_horiz
 def test_spoofed_datagrams_neither_capture_the_link_nor_steer_the_service(tmp_path):
     claim = claim_instance()
     sim = SimProcess(claim.instance, speed=1.0, log_path=tmp_path / "sim.log",
-                     extra_args=("--home", MALL_HOME))  # fmt: skip
+                     extra_args=(*SERVICE_SIM_ARGS, "--home", MALL_HOME))  # fmt: skip
     url = f"udpin:127.0.0.1:{sim.ports['gcs_client']}"
     store = create_store(f"sqlite:///{tmp_path / 'service.db'}")
     service = GroundService(

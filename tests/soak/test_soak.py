@@ -64,8 +64,8 @@ def spoof(ports: list[int], vehicles: list[int], stop: threading.Event, sent: li
 
 
 @pytest.mark.slow
-def test_three_vehicles_one_service_under_hazards_spoofers_and_garbage(sims, tmp_path):
-    sim_list = [sims.start(speed=1.0, extra_args=("--home", MALL_HOME)) for _ in HAZARDS]
+def test_three_vehicles_one_service_under_hazards_spoofers_and_garbage(service_sims, tmp_path):
+    sim_list = [service_sims.start(speed=1.0, extra_args=("--home", MALL_HOME)) for _ in HAZARDS]
     urls = [f"udpin:127.0.0.1:{s.ports['gcs_client']}" for s in sim_list]
     store = create_store(f"sqlite:///{tmp_path / 'service.db'}")
     config = ServiceConfig(

@@ -35,6 +35,7 @@ from prreach_gcs.service.vehicle import ServiceConfig
 from prreach_gcs.store import Store, create_store
 from prreach_gcs.store.access import create_token
 from sim.harness import SimPool, SimProcess
+from tests.conftest import SERVICE_SIM_ARGS
 
 CHROMIUM = "/usr/bin/chromium"  # Debian's package; never a downloaded browser
 CHROMIUM_ARGS = [
@@ -140,7 +141,7 @@ def flight(tmp_path_factory) -> Iterator[Flight]:
     from prreach_gcs.link import MavlinkEndpoint, wait_for
 
     tmp = tmp_path_factory.mktemp("flight")
-    pool = SimPool(tmp)
+    pool = SimPool(tmp, SERVICE_SIM_ARGS)
     store = create_store(f"sqlite:///{tmp / 'service.db'}")
     config = ServiceConfig(
         assessment=AssessmentConfig(threshold=1e-3, period_steps=20, horizon=10),
