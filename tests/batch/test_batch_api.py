@@ -24,6 +24,8 @@ from sim.harness import poll_until
 ROOT = Path(__file__).resolve().parents[2]
 HOP = ROOT / "missions" / "center_city_east_short_hop.plan"
 HOP_WPL = ROOT / "missions" / "center_city_east_short_hop.waypoints"
+# Seconds of work, so that its running state is seen by a poll; the hops can finish between two.
+DELIVERY = ROOT / "missions" / "center_city_east_delivery.plan"
 ORDER = {"queued": 0, "running": 1, "done": 2, "failed": 2}
 
 
@@ -59,6 +61,7 @@ def test_a_batch_through_the_api(api, tmp_path):
             {"name": HOP.name, "content": HOP.read_text()},
             {"name": "broken.plan", "content": '{"fileType": "Plan", "mission": '},
             {"name": HOP_WPL.name, "content": HOP_WPL.read_text()},
+            {"name": DELIVERY.name, "content": DELIVERY.read_text()},
         ]
     }
     seen: dict[str, list[str]] = {}  # each file's statuses, as polled
@@ -68,11 +71,11 @@ def test_a_batch_through_the_api(api, tmp_path):
         accepted = http.post("/api/v1/assessment-batches", json=body, headers=auth(tokens["acme"]))
         assert accepted.status_code == 202, accepted.text
         location = accepted.headers["Location"]
-        assert accepted.json()["total"] == 3 and location.endswith(f"/{accepted.json()['id']}")
+        assert accepted.json()["total"] == 4 and location.endswith(f"/{accepted.json()['id']}")
 
         def finished():
             batch = http.get(location, headers=auth(tokens["acme"])).json()
-            assert sum(batch["counts"].values()) == 3
+            assert sum(batch["counts"].values()) == 4
             assert [item["file"] for item in batch["items"]] == [
                 m["name"] for m in body["missions"]
             ]
@@ -83,10 +86,10 @@ def test_a_batch_through_the_api(api, tmp_path):
 
         batch = poll_until(finished, 300, "the batch to finish", interval_s=0.2)
         assert batch["status"] == "done"
-        assert batch["counts"] == {"queued": 0, "running": 0, "done": 2, "failed": 1}
+        assert batch["counts"] == {"queued": 0, "running": 0, "done": 3, "failed": 1}
         for statuses in seen.values():  # never backwards
             assert [ORDER[s] for s in statuses] == sorted(ORDER[s] for s in statuses)
-        assert "running" in seen[HOP.name] + seen[HOP_WPL.name]  # seconds each: polled
+        assert "running" in seen[DELIVERY.name]
         items = {item["file"]: item for item in batch["items"]}
         broken = items["broken.plan"]
         assert broken["status"] == "failed" and "JSON" in broken["error"]
