@@ -144,7 +144,9 @@ def test_a_plans_geofence_is_checked_and_reported(tmp_path, capsys):
     assert document["reason"].startswith("reach set leaves the geofence: ")
     breaches = document["fence_breaches"]
     assert breaches and {b["zone"] for b in breaches} == {"inside exclusion zone 0"}
-    assert all(b["leg"] in (0, 1) and b["start_time_s"] < 10 for b in breaches)  # near home
+    # near home: the first 8 s from the 5 m box, to 10 s from the GPS glitch's 15 m (city)
+    assert all(b["leg"] in (0, 1) and b["start_time_s"] <= 10 for b in breaches)
+    assert max(b["start_time_s"] for b in breaches if b["cause"] != "sensor") < 10
 
 
 def test_the_city_hazard_model_is_chosen_and_recorded(tmp_path, capsys):
