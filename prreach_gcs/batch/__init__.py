@@ -7,7 +7,9 @@ from prreach_gcs.batch.run import (
     connect,
     local_client,
     read_sources,
+    request_sources,
     run_batch,
+    start_batch,
     write_summary,
 )
 from prreach_gcs.batch.tasks import MissionOutcome, assess_text
@@ -21,6 +23,8 @@ __all__ = [
     "connect",
     "local_client",
     "read_sources",
+    "request_sources",
     "run_batch",
+    "start_batch",
     "write_summary",
 ]

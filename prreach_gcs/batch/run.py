@@ -43,6 +43,7 @@ __all__ = [
     "connect",
     "local_client",
     "read_sources",
+    "request_sources",
     "run_batch",
     "start_batch",
     "write_summary",
@@ -50,6 +51,7 @@ __all__ = [
 
 SUMMARY_NAME = "summary.json"
 POLL_S = 0.5  # how often the driver records which missions the workers have started
+NOT_KEPT = "its text was not kept, so it cannot be run again"
 
 
 @dataclass(frozen=True)
@@ -203,12 +205,30 @@ def _mark_started(store: Store, started: queue.SimpleQueue[int]) -> None:
         store.start_batch_items(item_ids)
 
 
-def write_summary(report: BatchReport, out_dir: Path) -> Path:
+def request_sources(request: BatchRequest) -> list[MissionSource]:
+    """The sources of a stored batch's unfinished missions (:meth:`BatchRequest.from_stored`),
+    to run them again."""
+    return [
+        MissionSource(file, text, None if text is not None else NOT_KEPT)
+        for file, text in request.missions
+    ]
+
+
+def write_summary(batch: AssessmentBatch, out_dir: Path) -> Path:
     """``out_dir/summary.json``: one ``{"file", "sha256", "verdict", "risk", "error"}`` per
-    mission, in the order given."""
+    mission of the stored ``batch``, in the order given."""
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / SUMMARY_NAME
-    summary = [outcome.summary() for outcome in report.outcomes]
+    summary = [
+        {
+            "file": item.file,
+            "sha256": item.sha256,
+            "verdict": None if item.verdict is None else item.verdict.value,
+            "risk": item.risk,
+            "error": item.error,
+        }
+        for item in batch.items
+    ]
     path.write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
     return path
 

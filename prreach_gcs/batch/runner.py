@@ -16,7 +16,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 from dask.distributed import Client
 
-from prreach_gcs.batch.run import MissionSource, close_client, run_batch, start_batch
+from prreach_gcs.batch.run import close_client, request_sources, run_batch, start_batch
 from prreach_gcs.maps.registry import load_map
 from prreach_gcs.service.batches import BatchRequest
 from prreach_gcs.store import AssessmentBatch, BatchStatus, Store
@@ -26,7 +26,6 @@ __all__ = ["BatchRunner"]
 log = logging.getLogger(__name__)
 
 STOPPED = "the service stopped before this batch ran; submit it again"
-NOT_KEPT = "its text was not kept, so the replica that took the batch over cannot run it"
 
 
 class BatchRunner:
@@ -65,10 +64,7 @@ class BatchRunner:
         self._thread.submit(self._run, batch_id, request)
 
     def _run(self, batch_id: int, request: BatchRequest) -> None:
-        sources = [
-            MissionSource(file, text, None if text is not None else NOT_KEPT)
-            for file, text in request.missions
-        ]
+        sources = request_sources(request)
         try:
             named = load_map(request.map_name)
             if self._client is None:

@@ -186,6 +186,8 @@ class StepRisks:
         self.evaluations += 1
         D = self.closed_loop(theta)
         ops = reach_operators(D, self.model.Bw, self.conops)
+        if ops.diverged:
+            return self._failure()
         try:
             with np.errstate(over="ignore", invalid="ignore"):
                 prints = footprints(ops, self.conops)

@@ -143,6 +143,13 @@ class ReachOperators:
     gamma: np.ndarray  # (n, q)
     M: np.ndarray  # (T + 1, 2, n)
 
+    @property
+    def diverged(self) -> bool:
+        """Whether the closed loop grows past floating point within the horizon (a trial
+        gain far outside stability, as a line search may try): the operators then hold inf
+        or NaN, and no footprint or risk made from them means anything."""
+        return not (np.isfinite(self.M).all() and np.isfinite(self.gamma).all())
+
 
 def _risk_step_maps(D: np.ndarray, Bw: np.ndarray, period: int) -> tuple[np.ndarray, np.ndarray]:
     power = np.eye(D.shape[0])
@@ -154,12 +161,16 @@ def _risk_step_maps(D: np.ndarray, Bw: np.ndarray, period: int) -> tuple[np.ndar
 
 
 def reach_operators(D: np.ndarray, Bw: np.ndarray, conops: Conops) -> ReachOperators:
+    """``Phi``, ``Gamma`` and ``M_k`` of closed loop ``D``; for a ``D`` so unstable that
+    ``Phi^k`` overflows within the horizon they hold inf or NaN, without a floating-point
+    warning (:attr:`ReachOperators.diverged`: the caller decides what that means)."""
     D = check_matrix("closed-loop matrix D", D, (N_STATES, N_STATES))
-    phi, gamma = _risk_step_maps(D, Bw, conops.period_steps)
-    M = np.empty((conops.horizon + 1, 2, N_STATES))
-    M[0] = XY
-    for k in range(conops.horizon):
-        M[k + 1] = M[k] @ phi
+    with np.errstate(over="ignore", invalid="ignore"):
+        phi, gamma = _risk_step_maps(D, Bw, conops.period_steps)
+        M = np.empty((conops.horizon + 1, 2, N_STATES))
+        M[0] = XY
+        for k in range(conops.horizon):
+            M[k + 1] = M[k] @ phi
     return ReachOperators(phi=phi, gamma=gamma, M=M)
 
 

@@ -36,18 +36,31 @@ class BatchRequest:
             "horizon_T": self.config.horizon,
             "solve_gains": self.config.solve_gains,
             "cruise_speed_m_s": self.cruise_speed_m_s,
+            "position_uncertainty_m": self.config.position_uncertainty_m,
+            "loss_of_control_per_h": self.config.loss_of_control_per_h,
+            "wind_m_s": list(self.config.wind_m_s),
+            "hazard_model": self.config.hazard_model,
         }
 
     @classmethod
     def from_stored(cls, batch: AssessmentBatch) -> BatchRequest:
         """The request of ``batch``'s unfinished items (to run them again), as it was
-        stored: what it assumed beyond :meth:`stored_config` is the default."""
-        stored = batch.config
+        stored; an assumption a batch stored before it was kept is the default."""
+        stored, default = batch.config, AssessmentConfig()
+        north_m_s, east_m_s = stored.get("wind_m_s", default.wind_m_s)
         config = AssessmentConfig(
             threshold=stored["threshold"],
             period_steps=stored["period_steps_N"],
             horizon=stored["horizon_T"],
             solve_gains=stored["solve_gains"],
+            position_uncertainty_m=stored.get(
+                "position_uncertainty_m", default.position_uncertainty_m
+            ),
+            loss_of_control_per_h=stored.get(
+                "loss_of_control_per_h", default.loss_of_control_per_h
+            ),
+            wind_m_s=(north_m_s, east_m_s),
+            hazard_model=stored.get("hazard_model", default.hazard_model),
         )
         unfinished = [item for item in batch.items if item.status in UNFINISHED]
         return cls(

@@ -11,8 +11,8 @@ twice at once.
 Batches submitted through the API are taken over the same way: a running batch names its
 replica (``assessment_batches.worker``); once that replica's lease has expired the batch is
 claimed by compare-and-set and its unfinished items (queued, or running on the dead replica's
-Dask client) are run again here.  Batches of ``assess-batch`` name no replica and are left to
-the process that runs them.
+Dask client) are run again here.  A running ``assess-batch`` holds such a lease too, so a
+batch it leaves when killed is taken over the same way (or by ``assess-batch --resume``).
 """
 
 from __future__ import annotations
@@ -25,9 +25,10 @@ from sqlalchemy.exc import SQLAlchemyError
 from prreach_gcs.service.batches import Batches
 from prreach_gcs.service.jobs import AssessmentQueue, stored_request
 from prreach_gcs.service.lease import LeaseKeeper, lease_holders
+from prreach_gcs.store import Store
 from prreach_gcs.store.submissions import claim_submission, unfinished_submissions
 
-__all__ = ["RECOVER_S", "SubmissionRecovery", "replica_lease_key"]
+__all__ = ["RECOVER_S", "SubmissionRecovery", "live_replicas", "replica_lease_key"]
 
 log = logging.getLogger(__name__)
 
@@ -36,6 +37,12 @@ RECOVER_S = 5.0
 
 def replica_lease_key(holder: str) -> str:
     return f"replica:{holder}"
+
+
+def live_replicas(store: Store) -> set[str]:
+    """The lease keys of the replicas (and ``assess-batch`` processes) alive now."""
+    holders = lease_holders(store)
+    return {key for key, (_, _, left_s) in holders.items() if left_s > 0}
 
 
 class SubmissionRecovery:
@@ -109,9 +116,7 @@ class SubmissionRecovery:
         return taken
 
     def _live(self) -> set[str]:
-        """The lease keys of the replicas alive now."""
-        holders = lease_holders(self.queue.store)
-        return {key for key, (_, _, left_s) in holders.items() if left_s > 0}
+        return live_replicas(self.queue.store)
 
     def _run(self) -> None:
         while not self._stop.wait(self.every_s):

@@ -530,13 +530,14 @@ class Store:
         with self.read() as session:
             return list(session.scalars(query.order_by(AssessmentBatch.id)))
 
-    def claim_batch(self, batch_id: int, *, was: str, worker: str) -> bool:
-        """Make ``worker`` the replica of a running batch if replica ``was`` still has it
-        (compare and set: of replicas claiming at once, one wins); its running items are
-        queued again."""
+    def claim_batch(self, batch_id: int, *, was: str | None, worker: str) -> bool:
+        """Make ``worker`` the replica of a running batch if replica ``was`` (``None``: no
+        replica) still has it (compare and set: of replicas claiming at once, one wins); its
+        running items are queued again."""
         with self.session() as session:
             claimed = session.execute(
                 update(AssessmentBatch)
+                # == None is IS NULL
                 .where(AssessmentBatch.id == batch_id, AssessmentBatch.worker == was)
                 .where(AssessmentBatch.status == BatchStatus.RUNNING)
                 .values(worker=worker)

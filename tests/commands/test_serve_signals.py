@@ -1,7 +1,10 @@
-"""``prreach-gcs serve`` stops within a few seconds of SIGTERM, even mid-assessment."""
+"""``prreach-gcs serve`` stops within a few seconds of SIGTERM, even mid-assessment; killed
+with SIGKILL mid-assessment, it leaves no process behind (worker pool, fork server, resource
+tracker) within a few seconds."""
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -18,7 +21,9 @@ MALL = ROOT / "missions" / "independence-mall-hop.waypoints"
 MALL_HOME = "39.9505025,-75.1495915,12"
 
 
-def test_sigterm_stops_serve_within_seconds_while_it_assesses(sims, tmp_path):
+def serve_assessing(sims, tmp_path: Path) -> tuple[subprocess.Popen, Path]:
+    """A ``serve`` (in a session of its own) assessing the mission just uploaded to a sim,
+    and the file of its output."""
     sim = sims.start(speed=1.0, extra_args=("--home", MALL_HOME))
     out = tmp_path / "serve.out"
     with open(out, "wb") as log:
@@ -26,7 +31,7 @@ def test_sigterm_stops_serve_within_seconds_while_it_assesses(sims, tmp_path):
             [sys.executable, "-m", "prreach_gcs.cli", "serve", "--mavlink",
              f"udpin:127.0.0.1:{sim.ports['gcs_client']}", "--db", str(tmp_path / "s.db"),
              "--duration", "300"],
-            stdout=log, stderr=subprocess.STDOUT, cwd=ROOT,
+            stdout=log, stderr=subprocess.STDOUT, cwd=ROOT, start_new_session=True,
         )  # fmt: skip
     try:
         operator = MavlinkEndpoint(
@@ -38,6 +43,23 @@ def test_sigterm_stops_serve_within_seconds_while_it_assesses(sims, tmp_path):
             MissionClient(operator, 1 + sim.instance).upload(items)
         # The assessment (with its PRR-offline solves) takes seconds to a minute from here.
         poll_until(lambda: "mission_changed" in out.read_text(), 60.0, "the mission assessed")
+    except BaseException:
+        os.killpg(serve.pid, signal.SIGKILL)
+        serve.wait()
+        raise
+    return serve, out
+
+
+def session_processes(session_id: int) -> list[str]:
+    """``pid command`` of every process left in session ``session_id``."""
+    listed = subprocess.run(["ps", "-o", "pid=,args=", "-s", str(session_id)],
+                            capture_output=True, text=True, check=False)  # fmt: skip
+    return [line.strip() for line in listed.stdout.splitlines() if line.strip()]
+
+
+def test_sigterm_stops_serve_within_seconds_while_it_assesses(sims, tmp_path):
+    serve, out = serve_assessing(sims, tmp_path)
+    try:
         started = time.monotonic()
         serve.send_signal(signal.SIGTERM)
         code = serve.wait(30.0)
@@ -46,5 +68,20 @@ def test_sigterm_stops_serve_within_seconds_while_it_assesses(sims, tmp_path):
         assert code == 0
     finally:
         if serve.poll() is None:
-            serve.kill()
+            os.killpg(serve.pid, signal.SIGKILL)
             serve.wait()
+
+
+def test_serve_killed_mid_assessment_leaves_no_process_behind(sims, tmp_path):
+    serve, out = serve_assessing(sims, tmp_path)
+    try:
+        assert len(session_processes(serve.pid)) > 2, "no worker pool to leave behind"
+        serve.kill()  # SIGKILL to the service alone, as the OOM killer sends it
+        serve.wait(10.0)
+        poll_until(lambda: not session_processes(serve.pid), 5.0, "no process left",
+                   interval_s=0.2)  # fmt: skip
+    except TimeoutError:
+        raise AssertionError(f"left behind: {session_processes(serve.pid)}") from None
+    finally:
+        if session_processes(serve.pid):
+            os.killpg(serve.pid, signal.SIGKILL)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from scipy.optimize import OptimizeResult
@@ -12,6 +14,7 @@ from prreach_gcs.engine.errors import GeometryError, InfeasibleError, NonFiniteE
 from prreach_gcs.engine.evaluation import evaluate_gain, in_domain, nominal_thresholds
 from prreach_gcs.engine.optimize import STALL_ITERATIONS, _Watch, solve_prr
 from prreach_gcs.engine.problem import position_box
+from prreach_gcs.engine.reach import reach_operators
 from prreach_gcs.engine.surrogate import fit_surrogate
 from prreach_gcs.engine.zonotope import Zonotope
 
@@ -220,3 +223,20 @@ def test_a_spent_budget_stops_the_search_at_its_first_trial_point(paper_cases, p
     assert solution.iterations == 0 and solution.evaluations == 0  # the start: K_ref, known
     np.testing.assert_array_equal(solution.K, case.K_lqr)
     assert not solution.constraints_hold and not solution.verified
+
+
+def test_a_trial_gain_whose_reach_sets_overflow_is_infeasible_without_a_warning(
+    paper_cases, paper_surrogate
+):
+    case = paper_cases["rotor"]
+    D0, directions = parametrisation("k", case.model, case.K_lqr)
+    objective = StepRisks(case.model, case.conops, paper_surrogate, D0, directions)
+    theta = np.full(directions.count, 1e4)  # a line search's wild trial step
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an overflow warning fails the test
+        risks = objective.values(theta)
+        inside = objective.in_domain(theta)
+        ops = reach_operators(objective.closed_loop(theta), case.model.Bw, case.conops)
+    assert ops.diverged
+    np.testing.assert_array_equal(risks, np.ones(case.conops.horizon))  # certain failure
+    assert not inside

@@ -2,13 +2,21 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 import shapely
 
-from prreach_gcs.engine.dynamics import PAPER_WIND, WindModel, discrete_model, lqr_gain
+from prreach_gcs.engine.dynamics import (
+    N_STATES,
+    PAPER_WIND,
+    WindModel,
+    discrete_model,
+    lqr_gain,
+)
 from prreach_gcs.engine.problem import position_box
-from prreach_gcs.engine.reach import Conops, footprints, reach_operators, reach_sets
+from prreach_gcs.engine.reach import XY, Conops, footprints, reach_operators, reach_sets
 from prreach_gcs.engine.risk import polygon_batch
 from prreach_gcs.engine.zonotope import zonotope_polygon
 
@@ -92,3 +100,19 @@ def test_footprints_match_full_state_projection():
         mine = zonotope_polygon(fp.centers[k], fp.generators[k][:, : projected.n_generators])
         theirs = zonotope_polygon(fp.centers[k], projected.generators)
         assert shapely.Polygon(mine).symmetric_difference(shapely.Polygon(theirs)).area < 1e-12
+
+
+def test_operators_of_a_loop_that_overflows_say_so_without_a_warning():
+    model = discrete_model("none")
+    conops = Conops.regulation(position_box(np.array([5.5, 6.0]), 1.0), np.zeros(2), 25, 10)
+    stable = model.A - model.B @ lqr_gain(model)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an overflow warning fails the test
+        # Spectral radius 20: Phi = D^10, and 20^(10 k) passes 1e308 before k = 25.
+        diverging = reach_operators(20.0 * np.eye(N_STATES), model.Bw, conops)
+        kept = reach_operators(stable, model.Bw, conops)
+    assert diverging.diverged and not np.isfinite(diverging.M[-1]).all()
+    assert np.isfinite(diverging.M[10]).all()  # the first steps are still numbers
+    assert not kept.diverged
+    power = np.linalg.matrix_power(kept.phi, conops.horizon)
+    np.testing.assert_allclose(kept.M[-1], XY @ power, rtol=1e-9, atol=1e-15)
