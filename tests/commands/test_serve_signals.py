@@ -73,7 +73,7 @@ def test_sigterm_stops_serve_within_seconds_while_it_assesses(sims, tmp_path):
 
 
 def test_serve_killed_mid_assessment_leaves_no_process_behind(sims, tmp_path):
-    serve, out = serve_assessing(sims, tmp_path)
+    serve, _ = serve_assessing(sims, tmp_path)
     try:
         assert len(session_processes(serve.pid)) > 2, "no worker pool to leave behind"
         serve.kill()  # SIGKILL to the service alone, as the OOM killer sends it
