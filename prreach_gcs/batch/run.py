@@ -249,22 +249,25 @@ def _store(
     text: str | None,
     operator: str | None,
 ) -> None:
-    assessment_id = None
-    if outcome.assessment is not None and text is not None:
-        saved = save_assessment(
-            store,
-            outcome.assessment,
-            text,
-            file_format=file_format(text),
-            name=Path(outcome.file).name,
-            operator=operator,
+    # The assessment and the item's outcome in one transaction: a driver killed between
+    # them would leave an assessment no item names, and the item assessed again.
+    with store.transaction():
+        assessment_id = None
+        if outcome.assessment is not None and text is not None:
+            saved = save_assessment(
+                store,
+                outcome.assessment,
+                text,
+                file_format=file_format(text),
+                name=Path(outcome.file).name,
+                operator=operator,
+            )
+            assessment_id = saved.assessment.id
+        summary = outcome.summary()
+        store.finish_batch_item(
+            item_id,
+            verdict=summary["verdict"],
+            risk=summary["risk"],
+            error=outcome.error,
+            assessment_id=assessment_id,
         )
-        assessment_id = saved.assessment.id
-    summary = outcome.summary()
-    store.finish_batch_item(
-        item_id,
-        verdict=summary["verdict"],
-        risk=summary["risk"],
-        error=outcome.error,
-        assessment_id=assessment_id,
-    )

@@ -41,16 +41,18 @@ def save_assessment(
     operator: str | None = None,
 ) -> StoredAssessment:
     """Store ``assessment`` of the mission whose file text is ``mission_content`` (submitted
-    by organisation ``operator``, if any)."""
-    mission = store.add_mission(mission_content, file_format=file_format, name=name)
-    record = store.add_assessment(
-        mission.id,
-        vehicle_id=vehicle_id,
-        operator=operator,
-        threshold=assessment.config.threshold,
-        **_figures(assessment),
-    )
-    return StoredAssessment(mission, record, _save_gain_sets(store, assessment, record))
+    by organisation ``operator``, if any), with its gain sets: all in one transaction, so a
+    crash never leaves an assessment without its sets (a restart would find none to fly)."""
+    with store.transaction():
+        mission = store.add_mission(mission_content, file_format=file_format, name=name)
+        record = store.add_assessment(
+            mission.id,
+            vehicle_id=vehicle_id,
+            operator=operator,
+            threshold=assessment.config.threshold,
+            **_figures(assessment),
+        )
+        return StoredAssessment(mission, record, _save_gain_sets(store, assessment, record))
 
 
 def complete_submission(

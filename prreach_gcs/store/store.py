@@ -16,6 +16,7 @@ import hashlib
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass
 from datetime import datetime
 from typing import Any, TypeVar, cast
@@ -112,6 +113,10 @@ class Store:
     def __init__(self, engine: Engine) -> None:
         self.engine = engine
         self._sessions = sessionmaker(engine, expire_on_commit=False)
+        # The session of the thread's :meth:`transaction` (threads start without one).
+        self._transaction: ContextVar[Session | None] = ContextVar(
+            f"store-transaction-{id(self)}", default=None
+        )
         self._event_listeners: list[Callable[[Event], None]] = []
 
     def on_event(self, listener: Callable[[Event], None]) -> None:
@@ -132,13 +137,39 @@ class Store:
 
     @contextmanager
     def session(self) -> Iterator[Session]:
-        """A session in one transaction: committed on success, rolled back on error."""
+        """A session in one transaction: committed on success, rolled back on error (inside
+        :meth:`transaction`: that one's)."""
+        current = self._transaction.get()
+        if current is not None:
+            yield current
+            return
         with self._sessions.begin() as session:
             yield session
 
     @contextmanager
+    def transaction(self) -> Iterator[None]:
+        """Make every store call of this thread inside one transaction: all of them are
+        stored, or (an error, a crash) none.  For writes that mean something only together
+        (an assessment and its gain sets); events recorded inside are announced before the
+        commit, so record none."""
+        if self._transaction.get() is not None:  # already inside one
+            yield
+            return
+        with self._sessions.begin() as session:
+            token = self._transaction.set(session)
+            try:
+                yield
+            finally:
+                self._transaction.reset(token)
+
+    @contextmanager
     def read(self) -> Iterator[Session]:
-        """A session that only reads (SQLite: a deferred transaction, no write lock)."""
+        """A session that only reads (SQLite: a deferred transaction, no write lock; inside
+        :meth:`transaction`: that one, which sees its own writes)."""
+        current = self._transaction.get()
+        if current is not None:
+            yield current
+            return
         with self._sessions.begin() as session:
             session.connection(execution_options={READ_ONLY: True})
             yield session

@@ -65,3 +65,23 @@ def test_save_assessment_keeps_the_mission_the_breakdown_and_the_gains(assessed)
     assert gain_set.details["verified"] == offline.verified
     assert gain_set.details["window"] == offline.window
     store.dispose()
+
+
+def test_an_assessment_whose_gain_sets_fail_to_store_is_not_stored_either(
+    assessed, store, monkeypatch
+):
+    # As a crash between the assessment and its sets: a restart must not find the
+    # assessment (its latest) without the verified sets it would fly.
+    mission, assessment = assessed
+
+    def killed(*args, **kwargs):
+        raise RuntimeError("killed before the gain sets")
+
+    monkeypatch.setattr(store, "add_gain_set", killed)
+    with pytest.raises(RuntimeError, match="killed"):
+        save_assessment(store, assessment, format_plan(mission), name="hop")
+    assert store.assessments() == [] and store.missions() == []
+    monkeypatch.undo()
+    saved = save_assessment(store, assessment, format_plan(mission), name="hop")
+    assert [a.id for a in store.assessments()] == [saved.assessment.id]
+    assert len(store.gain_sets(assessment_id=saved.assessment.id)) == 1
