@@ -10,6 +10,7 @@ Instances are drawn from blocks of ten spaced fifty apart: PX4's port scheme mak
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import fcntl
 import os
 import signal
@@ -30,8 +31,11 @@ __all__ = [
     "SimPool",
     "SimProcess",
     "claim_instance",
+    "die_with_parent",
     "instance_ports",
+    "kill_group",
     "poll_until",
+    "run_in_group",
     "running_sim",
 ]
 
@@ -61,6 +65,44 @@ READY_TIMEOUT_S = 180.0
 
 _LOCK_DIR = Path(tempfile.gettempdir()) / "prreach-sim-instances"
 _CANDIDATES = [base + k for base in range(100, 560, 50) for k in range(10)]
+
+
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def die_with_parent() -> None:
+    """A ``preexec_fn``: the child is sent SIGKILL when the process that started it dies
+    (Linux's ``PR_SET_PDEATHSIG``), so a test run killed outright, whose teardown never runs,
+    leaves no server behind."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL) != 0:
+        raise OSError(ctypes.get_errno(), "prctl(PR_SET_PDEATHSIG)")
+
+
+def kill_group(process: subprocess.Popen) -> None:
+    """SIGKILL to the process group ``process`` leads (started with ``start_new_session``):
+    it and every child and grandchild still in it; then reap it."""
+    with contextlib.suppress(ProcessLookupError):  # none of them is left
+        os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+
+
+def run_in_group(
+    command: list[str], *, timeout_s: float, **options: object
+) -> subprocess.CompletedProcess[str]:
+    """``subprocess.run(command, capture_output=True, text=True)`` in a session of its own,
+    dying with this process, whose whole group is killed when it ends, times out
+    (:class:`subprocess.TimeoutExpired`) or the caller is interrupted: unlike
+    ``subprocess.run``, which kills the child alone, it leaves no worker process behind."""
+    with subprocess.Popen(  # type: ignore[call-overload]
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True, preexec_fn=die_with_parent, **options,
+    ) as process:  # fmt: skip
+        try:
+            stdout, stderr = process.communicate(timeout=timeout_s)
+        finally:
+            kill_group(process)
+    return subprocess.CompletedProcess(command, process.returncode, stdout, stderr)
 
 
 def instance_ports(instance: int) -> dict[str, int]:

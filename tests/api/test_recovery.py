@@ -27,7 +27,7 @@ from prreach_gcs.store import (
     create_store,
 )
 from prreach_gcs.store.access import create_token
-from sim.harness import poll_until
+from sim.harness import die_with_parent, poll_until
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = (ROOT / "missions" / "center_city_east_dense_blocks.plan").read_bytes()
@@ -58,8 +58,9 @@ class Replica:
                    "--http", f"127.0.0.1:{self.port}", "--db", url]  # fmt: skip
         with log.open("wb") as out:
             self.process = subprocess.Popen(
-                command, stdout=out, stderr=subprocess.STDOUT, start_new_session=True
-            )
+                command, stdout=out, stderr=subprocess.STDOUT, start_new_session=True,
+                preexec_fn=die_with_parent,  # a test run killed outright leaves no serve
+            )  # fmt: skip
         self.log = log
         poll_until(self._up, 120, f"serve on {self.port}", interval_s=0.2)
 

@@ -18,7 +18,7 @@ import pytest
 
 from prreach_gcs.service.recovery import live_replicas, replica_lease_key
 from prreach_gcs.store import AssessmentBatch, AssessmentStatus, BatchStatus, create_store
-from sim.harness import poll_until
+from sim.harness import die_with_parent, kill_group, poll_until
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = ROOT / "missions" / "center_city_east_dense_blocks.plan"
@@ -66,7 +66,7 @@ def test_a_killed_assess_batch_is_resumed_with_what_it_stored_kept(url, tmp_path
     log = log_path.open("wb")
     first = subprocess.Popen(
         assess_batch(*files, *common, *OPTIONS),
-        stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+        stdout=log, stderr=subprocess.STDOUT, start_new_session=True, preexec_fn=die_with_parent,
     )  # fmt: skip
     store = create_store(url)
     try:
@@ -91,8 +91,7 @@ def test_a_killed_assess_batch_is_resumed_with_what_it_stored_kept(url, tmp_path
         done = store.batch(batch.id)
     finally:
         if first.poll() is None:  # the test failed before the kill
-            os.killpg(first.pid, signal.SIGKILL)
-            first.wait(timeout=30)
+            kill_group(first)
         store.dispose()
         log.close()
     assert done.status is BatchStatus.DONE and done.worker not in (None, left.worker)

@@ -4,7 +4,6 @@ tracker) within a few seconds."""
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -14,7 +13,7 @@ from pathlib import Path
 from prreach_gcs.link import MavlinkEndpoint, MissionClient, wait_for
 from prreach_gcs.mission import load_mission
 from prreach_gcs.service.convert import link_items_from_mission
-from sim.harness import poll_until
+from sim.harness import die_with_parent, kill_group, poll_until
 
 ROOT = Path(__file__).resolve().parents[2]
 MALL = ROOT / "missions" / "independence-mall-hop.waypoints"
@@ -32,6 +31,7 @@ def serve_assessing(sims, tmp_path: Path) -> tuple[subprocess.Popen, Path]:
              f"udpin:127.0.0.1:{sim.ports['gcs_client']}", "--db", str(tmp_path / "s.db"),
              "--duration", "300"],
             stdout=log, stderr=subprocess.STDOUT, cwd=ROOT, start_new_session=True,
+            preexec_fn=die_with_parent,
         )  # fmt: skip
     try:
         operator = MavlinkEndpoint(
@@ -44,8 +44,7 @@ def serve_assessing(sims, tmp_path: Path) -> tuple[subprocess.Popen, Path]:
         # The assessment (with its PRR-offline solves) takes seconds to a minute from here.
         poll_until(lambda: "mission_changed" in out.read_text(), 60.0, "the mission assessed")
     except BaseException:
-        os.killpg(serve.pid, signal.SIGKILL)
-        serve.wait()
+        kill_group(serve)
         raise
     return serve, out
 
@@ -68,8 +67,7 @@ def test_sigterm_stops_serve_within_seconds_while_it_assesses(sims, tmp_path):
         assert code == 0
     finally:
         if serve.poll() is None:
-            os.killpg(serve.pid, signal.SIGKILL)
-            serve.wait()
+            kill_group(serve)
 
 
 def test_serve_killed_mid_assessment_leaves_no_process_behind(sims, tmp_path):
@@ -84,4 +82,4 @@ def test_serve_killed_mid_assessment_leaves_no_process_behind(sims, tmp_path):
         raise AssertionError(f"left behind: {session_processes(serve.pid)}") from None
     finally:
         if session_processes(serve.pid):
-            os.killpg(serve.pid, signal.SIGKILL)
+            kill_group(serve)

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -16,6 +15,7 @@ from prreach_gcs.cli import main
 from prreach_gcs.experiments.reproduce import trial_draws
 from prreach_gcs.maps.registry import DATA_ENV
 from prreach_gcs.scenarios.settings import scenario
+from sim.harness import run_in_group
 
 CAUSES = ("rotor", "sensor", "wind")
 OUTCOMES = ("person", "building")
@@ -28,15 +28,8 @@ def reproduce(cwd: Path, name: str, data_dir: Path | None = None) -> Path:
     if data_dir is not None:
         env[DATA_ENV] = str(data_dir)
     command = [sys.executable, "-m", "prreach_gcs.cli", "reproduce", "--map", name]
-    done = subprocess.run(
-        [*command, "--trials", "2", "--workers", "1"],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=280,
-        check=False,
-    )
+    done = run_in_group([*command, "--trials", "2", "--workers", "1"], timeout_s=280, cwd=cwd,
+                        env=env)  # fmt: skip
     assert done.returncode == 0, done.stderr
     return cwd / "reproduction"  # the default --out
 
