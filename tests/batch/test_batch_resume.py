@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from prreach_gcs.cli import main
 from prreach_gcs.service.recovery import live_replicas, replica_lease_key
 from prreach_gcs.store import AssessmentBatch, AssessmentStatus, BatchStatus, create_store
 from sim.harness import die_with_parent, kill_group, poll_until
@@ -104,4 +105,29 @@ def test_a_killed_assess_batch_is_resumed_with_what_it_stored_kept(url, tmp_path
     summary = json.loads((out / "summary.json").read_text())
     assert [(entry["file"], entry["risk"]) for entry in summary] == [
         (file, first_risk) for file in files
+    ]
+
+
+def test_resume_refuses_what_it_cannot_do_and_only_summarises_a_finished_batch(tmp_path, capsys):
+    db, out = str(tmp_path / "b.db"), str(tmp_path / "out")
+    assert main(["assess-batch", "--out", out, "--db", db]) == 2
+    assert main(["assess-batch", str(MISSION), "--resume", "1", "--out", out, "--db", db]) == 2
+    assert main(["assess-batch", "--resume", "7", "--out", out, "--db", db]) == 2
+    err = capsys.readouterr().err
+    assert err.count("error: give mission files or --resume BATCH_ID (not both)") == 2
+    assert f"error: no batch 7 in {db}" in err
+
+    store = create_store(db)
+    try:
+        batch = store.start_batch([("a.plan", "abc", "{}")], worker="gone")
+        (item,) = batch.items
+        store.finish_batch_item(item.id, verdict="accept", risk=1e-5)
+        store.finish_batch(batch.id, BatchStatus.DONE)
+    finally:
+        store.dispose()
+    assert main(["assess-batch", "--resume", str(batch.id), "--out", out, "--db", db]) == 0
+    assert f"batch {batch.id} was done already" in capsys.readouterr().out
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary == [
+        {"file": "a.plan", "sha256": "abc", "verdict": "accept", "risk": 1e-5, "error": None}
     ]
