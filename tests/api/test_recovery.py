@@ -3,7 +3,8 @@
 running, or its batch running; the next ``serve`` to start on the database runs it again
 (SQLite), and on PostgreSQL a replica already running takes over a dead replica's submission
 or batch but never a live one's.  A batch taken over runs only the missions left: those the
-dead replica finished keep their assessments."""
+dead replica finished keep their assessments; a killed ``assess-batch``'s batch is taken over
+the same way."""
 
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ from prreach_gcs.store import (
     create_store,
 )
 from prreach_gcs.store.access import create_token
-from sim.harness import die_with_parent, poll_until
+from sim.harness import die_with_parent, kill_group, poll_until
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = (ROOT / "missions" / "center_city_east_dense_blocks.plan").read_bytes()
@@ -252,4 +253,30 @@ def test_replicas_take_a_dead_ones_batch_and_never_a_live_ones(
         assert left.worker == owner
         assert_taken_over(store, batch_id, left, kept)
     finally:
+        store.dispose()
+
+
+@pytest.mark.timeout(900)
+def test_a_killed_assess_batchs_batch_is_finished_by_the_next_serve(replicas, tmp_path):
+    url = f"sqlite:///{tmp_path / 'service.db'}"
+    files = []
+    for mission in BATCH["missions"]:
+        files.append(tmp_path / mission["name"])
+        files[-1].write_text(mission["content"], encoding="utf-8")
+    options = ["--out", str(tmp_path / "out"), "--db", url, "--workers", "2", "--no-gains"]
+    command = [sys.executable, "-m", "prreach_gcs.cli", "assess-batch", *map(str, files), *options]
+    with (tmp_path / "assess-batch.log").open("wb") as out:
+        driver = subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT,
+                                  start_new_session=True, preexec_fn=die_with_parent)  # fmt: skip
+    store = create_store(url)
+    try:
+        (batch,) = poll_until(store.running_batches, 180, "the batch", interval_s=0.2)
+        poll_until(lambda: some_done(store, batch.id), 180, "the batch's first mission")
+        kill_group(driver)
+        left, kept = left_by_the_kill(store, batch.id)
+
+        replicas.append(Replica(url, tmp_path / "serve.log"))
+        assert_taken_over(store, batch.id, left, kept)
+    finally:
+        kill_group(driver)
         store.dispose()
