@@ -12,6 +12,7 @@ from enum import StrEnum
 from typing import Literal
 
 __all__ = [
+    "DEFAULT_HAZARD_MODEL",
     "GAIN_SHAPE",
     "HAZARD_CAUSES",
     "HAZARD_MODELS",
@@ -59,6 +60,9 @@ HAZARD_CAUSES = (Cause.ROTOR, Cause.SENSOR, Cause.WIND)
 # derived from PX4's estimator and airframe defaults and MIL-F-8785C's gusts.
 HazardModelName = Literal["uniform", "city"]
 HAZARD_MODELS: tuple[HazardModelName, ...] = ("uniform", "city")
+# What the service assesses and flies, and so what the simulator flies unless told otherwise;
+# the paper's reproduction keeps "uniform".
+DEFAULT_HAZARD_MODEL: HazardModelName = "city"
 
 
 class Outcome(StrEnum):

@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from prreach_gcs.domain import HazardModelName
+from prreach_gcs.domain import DEFAULT_HAZARD_MODEL, HazardModelName
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.link import MavlinkEndpoint, Message, px4_accepts_unsigned
 from prreach_gcs.link.ids import BatteryCharge, Command, MavState, ModeFlag, Result, Sensor
@@ -72,7 +72,7 @@ class Autopilot:
         rng: np.random.Generator,
         gust_steps: int,
         wall_clock: Callable[[], float],
-        hazard_model: HazardModelName = "uniform",
+        hazard_model: HazardModelName = DEFAULT_HAZARD_MODEL,
     ) -> None:
         self.sysid = 1 + instance
         self.compid = 1

@@ -6,7 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
-from prreach_gcs.domain import HAZARD_MODELS
+from prreach_gcs.domain import DEFAULT_HAZARD_MODEL, HAZARD_MODELS
 
 __all__ = ["DEFAULT_HOME", "add_arguments"]
 
@@ -59,9 +59,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--hazard-model",
         choices=HAZARD_MODELS,
-        default="uniform",
+        default=DEFAULT_HAZARD_MODEL,
         help="what each cause does: 'uniform' (the paper's) or 'city' (rotors saturate, the "
-        "deficient rotor gives 60 %%, Dryden gusts) (default uniform)",
+        "deficient rotor gives 60 %%, Dryden gusts); the service assesses and flies the same "
+        f"(default {DEFAULT_HAZARD_MODEL})",
     )
     parser.add_argument(
         "--signing-key",

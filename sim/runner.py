@@ -21,7 +21,7 @@ from types import FrameType
 
 import numpy as np
 
-from prreach_gcs.domain import HazardModelName
+from prreach_gcs.domain import DEFAULT_HAZARD_MODEL, HazardModelName
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.link import MavlinkEndpoint, SigningKeyError, load_signing_key
 from sim.autopilot import Autopilot
@@ -46,7 +46,7 @@ class SimConfig:
     speed: float = 1.0
     seed: int = 0
     gust_steps: int = 10
-    hazard_model: HazardModelName = "uniform"
+    hazard_model: HazardModelName = DEFAULT_HAZARD_MODEL
     signing_key: bytes | None = None
     host: str = "127.0.0.1"
 

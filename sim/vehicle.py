@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from prreach_gcs.domain import DEFAULT_HAZARD_MODEL
 from prreach_gcs.domain import MODEL_DT_S as DT_S  # the simulator steps at the model's rate
 from prreach_gcs.engine.cause_models import (
     CauseModel,
@@ -73,7 +74,7 @@ class Vehicle:
         self,
         rng: np.random.Generator,
         gust_steps: int = 10,
-        hazard_model: HazardModelName = "uniform",
+        hazard_model: HazardModelName = DEFAULT_HAZARD_MODEL,
     ) -> None:
         self.hazard_model = hazard_model
         self.cause_models: dict[Cause, CauseModel] = {

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 from prreach_gcs.domain import (
+    DEFAULT_HAZARD_MODEL,
     HAZARD_CAUSES,
     HAZARD_MODELS,
     LOSS_OF_CONTROL_PER_H,
@@ -63,7 +64,7 @@ class AssessmentConfig:
     # What each cause does (engine.cause_models): "city", the product's, is the sourced one
     # (GPS glitch, deficient rotor with saturation, Dryden gusts, see docs/engine.md); the
     # reproduction's experiments build the paper's "uniform" causes in the engine directly.
-    hazard_model: HazardModelName = "city"
+    hazard_model: HazardModelName = DEFAULT_HAZARD_MODEL
     causes: tuple[Cause, ...] = HAZARD_CAUSES
     primary_outcome: Outcome = Outcome.PERSON  # whose gain set is flown when a cause appears
     solve_gains: bool = True

@@ -66,9 +66,10 @@ def _autopilot(mavsdk: Mavsdk, sim: SimProcess) -> object | None:
 
 @pytest.fixture
 def vehicle(sims, request) -> Iterator[tuple[SimProcess, object]]:
-    """A simulator at ``SPEED`` (or the speed given by indirect parametrisation) and the
-    MAVSDK system flying it."""
-    sim = sims.start(speed=getattr(request, "param", SPEED))
+    """A simulator at ``SPEED`` and the MAVSDK system flying it; indirect parametrisation gives
+    the speed, or a dict of :meth:`SimPool.start`'s arguments."""
+    param = getattr(request, "param", SPEED)
+    sim = sims.start(**{"speed": SPEED, **(param if isinstance(param, dict) else {"speed": param})})
     mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     mavsdk.add_any_connection(f"udpin://0.0.0.0:{sim.ports['api_client']}")
     system = until(lambda: _autopilot(mavsdk, sim), FIRST_AUTOPILOT_S, "MAVSDK's first autopilot")

@@ -152,6 +152,8 @@ def test_failure_injection_shows_in_telemetry(vehicle) -> None:
     assert "Failure: motor 1 degraded" in sim.log_text()
 
 
+# The gust box below is the paper's (uniform) model's, worked out by hand.
+@pytest.mark.parametrize("vehicle", [{"extra_args": ("--hazard-model", "uniform")}], indirect=True)
 def test_wind_params_show_in_wind_cov(vehicle) -> None:
     sim, system = vehicle
     params = Param(system)

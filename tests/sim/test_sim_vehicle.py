@@ -15,7 +15,7 @@ from sim.vehicle import Vehicle
 
 @pytest.fixture
 def vehicle() -> Vehicle:
-    return Vehicle(np.random.default_rng(3), gust_steps=10)
+    return Vehicle(np.random.default_rng(3), gust_steps=10, hazard_model="uniform")
 
 
 @pytest.mark.parametrize("cause", list(Cause))
