@@ -30,7 +30,7 @@ from prreach_gcs.mission import (
 from prreach_gcs.mission.plan import write_plan
 from prreach_gcs.planning.settings import SuggestSettings
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
-from prreach_gcs.service.fence_check import check_fence, fence_line, plan_fence
+from prreach_gcs.service.fence_check import fence_line, plan_fence
 
 if TYPE_CHECKING:  # the store (SQLAlchemy, ~1 s of start-up) loads only with --db
     from prreach_gcs.store import Store
@@ -166,12 +166,14 @@ def run(args: argparse.Namespace) -> int:
         return _error(error)
     out = sys.stderr if args.json == "-" else sys.stdout
     try:
-        assessment = assess_mission(
-            mission, named.maps, named.frame, config=config, map_name=named.name
+        fence = (  # a .plan's geoFence section, if any
+            plan_fence(Path(args.mission).read_text(encoding="utf-8"))
+            if str(args.mission).endswith(".plan")
+            else []
         )
-        if str(args.mission).endswith(".plan"):  # its geoFence section, if any
-            text = Path(args.mission).read_text(encoding="utf-8")
-            check_fence(assessment, plan_fence(text), named.frame)
+        assessment = assess_mission(
+            mission, named.maps, named.frame, config=config, map_name=named.name, fence=fence
+        )
         _print_summary(assessment, out)
         _write_outputs(assessment, named, args, store)
     except (MissionError, EngineError, ValueError, OSError) as error:

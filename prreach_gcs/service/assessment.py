@@ -41,6 +41,7 @@ from prreach_gcs.engine.errors import EngineError
 from prreach_gcs.engine.evaluation import Claim
 from prreach_gcs.engine.hazard import HazardMap
 from prreach_gcs.geodesy import LocalFrame
+from prreach_gcs.link.fence import FenceZone
 from prreach_gcs.mission import Mission, mission_legs
 from prreach_gcs.service.assessment_config import OFF_MAP_REASON, AssessmentConfig
 from prreach_gcs.service.assessment_result import LegRisk, MissionAssessment, OfflineGainSet
@@ -52,6 +53,7 @@ from prreach_gcs.service.exposure import (
     standard_model,
     with_off_map_density,
 )
+from prreach_gcs.service.fence_check import FenceWatch, record_breaches
 from prreach_gcs.service.windows import WindowPlan
 
 if TYPE_CHECKING:
@@ -79,8 +81,12 @@ def assess_mission(
     *,
     config: AssessmentConfig | None = None,
     map_name: str = "map",
+    fence: Sequence[FenceZone] = (),
 ) -> MissionAssessment:
-    """Assess ``mission`` over hazard ``maps`` (one per outcome) given in ``frame``.
+    """Assess ``mission`` over hazard ``maps`` (one per outcome) given in ``frame``; with
+    the vehicle's geofence ``fence``, check the reach sets against it too
+    (:mod:`~prreach_gcs.service.fence_check`, on the first outcome's pass with the nominal
+    gains: no second pass over the footprints).
 
     Raises
     ------
@@ -94,7 +100,7 @@ def assess_mission(
     # on center_city_east_short_hop.plan), so a Dask worker (one thread) and the CLI
     # would disagree.
     with single_threaded_blas():
-        return _assess_mission(mission, maps, frame, config or AssessmentConfig(), map_name)
+        return _assess_mission(mission, maps, frame, config or AssessmentConfig(), map_name, fence)
 
 
 def _assess_mission(
@@ -103,6 +109,7 @@ def _assess_mission(
     frame: LocalFrame,
     config: AssessmentConfig,
     map_name: str,
+    fence: Sequence[FenceZone],
 ) -> MissionAssessment:
     if config.primary_outcome not in maps:
         raise BadInputError(
@@ -123,8 +130,13 @@ def _assess_mission(
     gain_sets: list[OfflineGainSet] = []
     calm = CauseCase(Cause.NONE, legs, config, nominal, plan=plan)
     scored: dict[Cause, dict[str, WindowTotals]] = {}
+    watch = FenceWatch(fence, frame) if fence else None
+    first = next(iter(maps))  # its pass with the nominal gains carries the fence check
     for cause, case in cases.items():
-        scored[cause] = {o: case.totals(K_nom, m) for o, m in maps.items()}
+        sink = None if watch is None else watch.sink(case)
+        scored[cause] = {
+            o: case.totals(K_nom, m, sink if o == first else None) for o, m in maps.items()
+        }
         leg_risks["nominal"][cause] = {o: case.leg_risks(t) for o, t in scored[cause].items()}
     if config.solve_gains:
         gain_sets = _gain_sets(cases, calm, K_nom, maps, scored, config)
@@ -134,7 +146,7 @@ def _assess_mission(
             if K is not None:
                 scored[cause] = {o: case.totals(K, m) for o, m in maps.items()}
             leg_risks["prr"][cause] = {o: case.leg_risks(t) for o, t in scored[cause].items()}
-    return MissionAssessment(
+    assessment = MissionAssessment(
         config=config,
         mission_sha256=mission.digest(),
         map_name=map_name,
@@ -151,6 +163,9 @@ def _assess_mission(
         K_nominal=K_nom,
         merge_area_loss=max([c.merge_area_loss for c in (*cases.values(), calm)]),
     )
+    if watch is not None:
+        record_breaches(assessment, watch.breaches())
+    return assessment
 
 
 def _gain_sets(

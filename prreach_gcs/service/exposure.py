@@ -12,7 +12,7 @@ with the per-step values of a long mission.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cache, cached_property
 from typing import TYPE_CHECKING
@@ -50,6 +50,7 @@ if TYPE_CHECKING:
 __all__ = [
     "EXPOSURE_CACHE",
     "CauseCase",
+    "FootprintSink",
     "WindowTotals",
     "check_windows",
     "mission_cause_model",
@@ -58,6 +59,8 @@ __all__ = [
 ]
 
 EXPOSURE_CACHE = 16  # gain sets x maps whose totals a CauseCase keeps
+# Fed a batch's footprints by a pass: (window indices, vertices (w, T + 1, 2 g, 2), gaps (T + 1,)).
+FootprintSink = Callable[[np.ndarray, np.ndarray, np.ndarray], None]
 
 
 @cache
@@ -253,21 +256,28 @@ class CauseCase:
         return self._shapes[key]
 
     def stream(
-        self, K: np.ndarray, hazard_map: HazardMap
+        self, K: np.ndarray, hazard_map: HazardMap, footprints: FootprintSink | None = None
     ) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        """``(window indices, references (w, T + 1, 2), exact p_k (w, T))`` batch by batch."""
+        """``(window indices, references (w, T + 1, 2), exact p_k (w, T))`` batch by batch;
+        each batch's footprint polygons go to ``footprints`` too, if given (the fence check
+        rides along, on the same centres)."""
         for steps, indices in self.plan.batches():
             references = self.plan.references(indices, steps)
             centers = footprint_centers(self._ops(K, steps), self._template(steps), references)
+            if footprints is not None:
+                footprints(indices, *self._polygons(K, steps, centers))
             yield indices, references, shifted_step_risk(self._shape(K, steps), centers, hazard_map)
 
-    def totals(self, K: np.ndarray, hazard_map: HazardMap) -> WindowTotals:
+    def totals(
+        self, K: np.ndarray, hazard_map: HazardMap, footprints: FootprintSink | None = None
+    ) -> WindowTotals:
         """:class:`WindowTotals` of ``K`` on ``hazard_map``, cached (an assessment scores the
-        same gains more than once, and a flight scores many online sets)."""
+        same gains more than once, and a flight scores many online sets); computed afresh
+        when ``footprints`` wants the pass's footprints (:meth:`stream`)."""
         key = (K.tobytes(), id(hazard_map))
-        if key not in self._totals:
+        if key not in self._totals or footprints is not None:
             totals = WindowTotals.empty(self.n_windows)
-            for indices, references, p in self.stream(K, hazard_map):
+            for indices, references, p in self.stream(K, hazard_map, footprints):
                 totals.add(indices, references, p, self.config.step_crash_probability)
             self.keep(K, hazard_map, totals)
         return self._totals[key]
@@ -306,15 +316,20 @@ class CauseCase:
         footprint polygon of every risk step ``0..T`` of the windows with gains ``K``, and how
         far each step's merged footprint may lie inside its exact one (engine.coalesce)."""
         for steps, indices in self.plan.batches():
-            shape = self._shape(K, steps).generators
             references = self.plan.references(indices, steps)
             centers = footprint_centers(self._ops(K, steps), self._template(steps), references)
-            tiled = np.broadcast_to(shape, (len(indices), *shape.shape)).reshape(
-                -1, *shape.shape[1:]
-            )
-            vertices = polygon_batch(centers.reshape(-1, 2), tiled).vertices
-            gaps = self._merged(K)[1][: steps + 1]
-            yield indices, vertices.reshape(len(indices), steps + 1, *vertices.shape[1:]), gaps
+            yield indices, *self._polygons(K, steps, centers)
+
+    def _polygons(
+        self, K: np.ndarray, steps: int, centers: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Vertices ``(w, steps + 1, 2 g, 2)`` of the merged footprints about ``centers``
+        ``(w, steps + 1, 2)``, and each step's gap."""
+        shape = self._shape(K, steps).generators
+        tiled = np.broadcast_to(shape, (len(centers), *shape.shape)).reshape(-1, *shape.shape[1:])
+        vertices = polygon_batch(centers.reshape(-1, 2), tiled).vertices
+        gaps = self._merged(K)[1][: steps + 1]
+        return vertices.reshape(len(centers), steps + 1, *vertices.shape[1:]), gaps
 
     def polygons(self, K: np.ndarray) -> list[np.ndarray]:
         """Footprint vertices halfway through and at the end of every window, in window order."""

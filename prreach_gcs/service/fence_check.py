@@ -2,8 +2,9 @@
 
 The allowed region is PX4's (and the sim's, :mod:`sim.geofence`): inside at least one
 inclusion zone, if there are any, and in no exclusion zone.  A window *breaches* it when the
-footprint of any of its risk steps ``0..T`` (:meth:`CauseCase.footprint_batches`, a batch
-of windows at a time) leaves the allowed region:
+footprint of any of its risk steps ``0..T`` (a batch of windows at a time: fed by the
+assessment's own exposure pass, :class:`FenceWatch`, or for an assessment made without its
+fence by :meth:`CauseCase.footprint_batches`) leaves the allowed region:
 
 - inclusion: the footprint must lie inside one zone (a circle: every vertex within the
   radius; a polygon: contained), or else inside their union, where circles are inscribed
@@ -33,18 +34,20 @@ import shapely
 from prreach_gcs.engine.dynamics import Cause
 from prreach_gcs.geodesy import LocalFrame
 from prreach_gcs.link.fence import FenceZone
-from prreach_gcs.service.assessment import MissionAssessment
+from prreach_gcs.service.assessment_result import MissionAssessment
 from prreach_gcs.service.errors import BadInputError
-from prreach_gcs.service.exposure import CauseCase
+from prreach_gcs.service.exposure import CauseCase, FootprintSink
 
 __all__ = [
     "Fence",
     "FenceBreach",
+    "FenceWatch",
     "check_fence",
     "fence_breaches",
     "fence_line",
     "fence_reason",
     "plan_fence",
+    "record_breaches",
 ]
 
 CIRCLE_SEGMENTS = 16  # per quarter circle, for the union of several inclusion zones only
@@ -169,6 +172,28 @@ class Fence:
         return inside
 
 
+class FenceWatch:
+    """The breaches of a fence, gathered from the footprints of each cause's pass with the
+    nominal gains (:meth:`sink`, one per cause)."""
+
+    def __init__(self, zones: Sequence[FenceZone], frame: LocalFrame) -> None:
+        self.fence = Fence.build(zones, frame)
+        self._found: dict[Cause, list[FenceBreach]] = {}
+
+    def sink(self, case: CauseCase) -> FootprintSink:
+        """What takes ``case``'s footprint batches (:data:`FootprintSink`)."""
+        found = self._found.setdefault(case.cause, [])
+
+        def take(indices: np.ndarray, vertices: np.ndarray, gaps: np.ndarray) -> None:
+            found.extend(_batch_breaches(case, self.fence, indices, vertices, gaps))
+
+        return take
+
+    def breaches(self) -> list[FenceBreach]:
+        """Every (cause, window) that leaves the fence: cause by cause, in window order."""
+        return [b for found in self._found.values() for b in sorted(found, key=lambda b: b.window)]
+
+
 def fence_breaches(
     assessment: MissionAssessment, zones: Sequence[FenceZone], frame: LocalFrame
 ) -> list[FenceBreach]:
@@ -176,13 +201,12 @@ def fence_breaches(
     at some risk step (in time order per cause); empty when there is no fence."""
     if not zones or assessment.K_nominal is None:
         return []
-    fence = Fence.build(zones, frame)
-    breaches = []
+    watch = FenceWatch(zones, frame)
     for case in assessment.cases.values():
-        breaches += sorted(
-            _case_breaches(case, assessment.K_nominal, fence), key=lambda b: b.window
-        )
-    return breaches
+        sink = watch.sink(case)
+        for batch in case.footprint_batches(assessment.K_nominal):
+            sink(*batch)
+    return watch.breaches()
 
 
 def check_fence(
@@ -191,9 +215,13 @@ def check_fence(
     """Set ``assessment.fence_breaches`` (left ``None`` when there is no fence to check), and
     reject the mission when there are any: PX4 enforces the fence (``GF_ACTION``)."""
     if zones:
-        breaches = fence_breaches(assessment, zones, frame)
-        assessment.fence_breaches = [b.to_dict() for b in breaches]
-        assessment.fence_reason = fence_reason(assessment.fence_breaches)
+        record_breaches(assessment, fence_breaches(assessment, zones, frame))
+
+
+def record_breaches(assessment: MissionAssessment, breaches: Sequence[FenceBreach]) -> None:
+    """Set ``assessment``'s fence breaches and the verdict's reason they give."""
+    assessment.fence_breaches = [b.to_dict() for b in breaches]
+    assessment.fence_reason = fence_reason(assessment.fence_breaches)
 
 
 def fence_reason(breaches: Sequence[dict[str, Any]]) -> str | None:
@@ -245,24 +273,25 @@ def plan_fence(text: str) -> list[FenceZone]:
     return zones
 
 
-def _case_breaches(case: CauseCase, K: np.ndarray, fence: Fence) -> list[FenceBreach]:
-    """The windows whose footprints leave ``fence``, one batch of windows in memory."""
+def _batch_breaches(
+    case: CauseCase, fence: Fence, indices: np.ndarray, vertices: np.ndarray, gaps: np.ndarray
+) -> list[FenceBreach]:
+    """The windows of one batch of ``case``'s footprints that leave ``fence``."""
     plan, labels = case.plan, fence.labels
     found = []
-    for indices, vertices, gaps in case.footprint_batches(K):
-        w, steps = vertices.shape[:2]
-        flat = vertices.reshape(w * steps, *vertices.shape[2:])
-        depths = fence.depths(flat, np.tile(gaps, w)).reshape(w, steps, -1)
-        for row in np.flatnonzero(np.isfinite(depths).any(axis=(1, 2))):
-            window = int(indices[row])
-            depth = _window_depths(fence, vertices[row], depths[row], gaps)
-            column = int(np.argmax(depth))
-            hits = np.flatnonzero(np.isfinite(depths[row]).any(axis=1))
-            found.append(FenceBreach(
-                Cause(case.cause).value, int(plan.leg[window]), window,
-                float(plan.start_time_s[window]), float(depth[column]), labels[column],
-                float(plan.start_time_s[window] + hits[0] * plan.period_s), len(hits),
-            ))  # fmt: skip
+    w, steps = vertices.shape[:2]
+    flat = vertices.reshape(w * steps, *vertices.shape[2:])
+    depths = fence.depths(flat, np.tile(gaps, w)).reshape(w, steps, -1)
+    for row in np.flatnonzero(np.isfinite(depths).any(axis=(1, 2))):
+        window = int(indices[row])
+        depth = _window_depths(fence, vertices[row], depths[row], gaps)
+        column = int(np.argmax(depth))
+        hits = np.flatnonzero(np.isfinite(depths[row]).any(axis=1))
+        found.append(FenceBreach(
+            Cause(case.cause).value, int(plan.leg[window]), window,
+            float(plan.start_time_s[window]), float(depth[column]), labels[column],
+            float(plan.start_time_s[window] + hits[0] * plan.period_s), len(hits),
+        ))  # fmt: skip
     return found
 
 

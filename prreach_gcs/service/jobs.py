@@ -29,7 +29,7 @@ from prreach_gcs.mission import (
 )
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
 from prreach_gcs.service.errors import BadInputError
-from prreach_gcs.service.fence_check import check_fence, plan_fence
+from prreach_gcs.service.fence_check import plan_fence
 from prreach_gcs.service.geometry import Artifacts, PngRenderer, assessment_artifacts
 from prreach_gcs.service.records import complete_submission
 from prreach_gcs.store import Assessment, AssessmentStatus, Store
@@ -170,11 +170,11 @@ def run_assessment(
     if named.frame is None:
         raise SubmissionError(f"map {request.map_name!r} has no geographic frame")
     mission = parse_request(request)
+    # A .plan may carry its geofence (QGroundControl's).
+    fence = plan_fence(request.content) if request.file_format == "plan" else []
     assessment = assess_mission(
-        mission, named.maps, named.frame, config=request.config, map_name=named.name
+        mission, named.maps, named.frame, config=request.config, map_name=named.name, fence=fence
     )
-    if request.file_format == "plan":  # a .plan may carry its geofence (QGroundControl's)
-        check_fence(assessment, plan_fence(request.content), named.frame)
     return assessment, assessment_artifacts(assessment, named, render_png)
 
 

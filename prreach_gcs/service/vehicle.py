@@ -67,7 +67,6 @@ from prreach_gcs.service.contingencies import (
 )
 from prreach_gcs.service.convert import mission_from_link_items
 from prreach_gcs.service.errors import BadInputError
-from prreach_gcs.service.fence_check import check_fence
 from prreach_gcs.service.geometry import PngRenderer, assessment_artifacts
 from prreach_gcs.service.hazards import HazardChange, HazardConfig, HazardDetector
 from prreach_gcs.service.online import OnlinePlanner, OnlineSolver
@@ -481,7 +480,6 @@ class VehicleSession:
         config = self.config.assessment
         try:
             assessment = self._assessed(mission)
-            check_fence(assessment, self.fence, self.frame)
         except (QueueFullError, PoolClosedError) as error:  # not the mission's: the next poll
             # (or the next start) tries again
             self.mission = self.assessment = None
@@ -523,12 +521,17 @@ class VehicleSession:
 
     def _assessed(self, mission: Mission) -> MissionAssessment:
         """The mission's assessment, computed in the worker pool behind hazard responses
-        (in a worker process, on the map it holds: the map is not shipped)."""
+        (in a worker process, on the map it holds: the map is not shipped), with the fence
+        downloaded with it."""
         config = self.config.assessment
         if self.work.in_processes:
-            job = self.work.submit(Priority.ASSESSMENT, assess_on_worker_map, mission, config)
+            job = self.work.submit(
+                Priority.ASSESSMENT, assess_on_worker_map, mission, config, self.fence
+            )
         else:
-            assess = functools.partial(assess_mission, config=config, map_name=self.map.name)
+            assess = functools.partial(
+                assess_mission, config=config, map_name=self.map.name, fence=self.fence
+            )
             job = self.work.submit(Priority.ASSESSMENT, assess, mission, self.map.maps, self.frame)
         return job.result()
 

@@ -27,7 +27,7 @@ import multiprocessing
 import os
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import (
     BrokenExecutor,
     CancelledError,
@@ -44,6 +44,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 from prreach_gcs.engine.dynamics import Cause
+from prreach_gcs.link.fence import FenceZone
 from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.mission import Mission
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
@@ -275,10 +276,15 @@ def _exit_with(service_pid: int) -> None:
         time.sleep(PARENT_POLL_S)
 
 
-def assess_on_worker_map(mission: Mission, config: AssessmentConfig) -> MissionAssessment:
-    """A vehicle's mission assessment on the map :func:`prepare_worker` installed."""
+def assess_on_worker_map(
+    mission: Mission, config: AssessmentConfig, fence: Sequence[FenceZone] = ()
+) -> MissionAssessment:
+    """A vehicle's mission assessment (and its ``fence`` check) on the map
+    :func:`prepare_worker` installed."""
     named = _worker_map()
-    return assess_mission(mission, named.maps, named.frame, config=config, map_name=named.name)
+    return assess_mission(
+        mission, named.maps, named.frame, config=config, map_name=named.name, fence=fence
+    )
 
 
 def report_on_worker(

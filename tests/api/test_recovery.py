@@ -13,6 +13,8 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import httpx
@@ -24,6 +26,7 @@ from prreach_gcs.store import (
     AssessmentBatch,
     AssessmentStatus,
     BatchStatus,
+    Store,
     create_store,
 )
 from prreach_gcs.store.access import create_token
@@ -117,64 +120,88 @@ def started(store, assessment_id: int) -> bool:
     return record(store, assessment_id).status is AssessmentStatus.RUNNING
 
 
+@dataclass(frozen=True)
+class Database:
+    """The replicas' database, the test's store on it and an operator's token."""
+
+    url: str
+    store: Store
+    token: str
+
+
 @pytest.fixture
-def replicas():
-    running: list[Replica] = []
-    yield running
-    for replica in running:
+def database(request, tmp_path) -> Iterator[Database]:
+    """A new PostgreSQL database for a test marked ``postgres``, else SQLite in ``tmp_path``."""
+    if request.node.get_closest_marker("postgres"):
+        url = request.getfixturevalue("postgres_database")
+    else:
+        url = f"sqlite:///{tmp_path / 'service.db'}"
+    store = create_store(url)
+    try:
+        _, token = create_token(store, name="ops", role="operator", operator="acme")
+        yield Database(url, store, token)
+    finally:
+        store.dispose()
+
+
+@dataclass
+class Replicas:
+    """The test's replicas, each ``serve`` on its database with a log in ``tmp_path``."""
+
+    database: Database
+    tmp_path: Path
+    running: list[Replica] = field(default_factory=list)
+
+    def start(self, name: str) -> Replica:
+        replica = Replica(self.database.url, self.tmp_path / f"{name}.log")
+        self.running.append(replica)
+        return replica
+
+
+@pytest.fixture
+def replicas(database, tmp_path) -> Iterator[Replicas]:
+    started = Replicas(database, tmp_path)
+    yield started
+    for replica in started.running:
         replica.stop()
 
 
-def test_a_killed_replicas_submission_runs_at_the_next_start(replicas, tmp_path):
-    url = f"sqlite:///{tmp_path / 'service.db'}"
-    store = create_store(url)
-    _, token = create_token(store, name="ops", role="operator", operator="acme")
-    try:
-        first = Replica(url, tmp_path / "first.log")
-        replicas.append(first)
-        assessment_id = first.submit(token)
-        poll_until(lambda: started(store, assessment_id), 120, "the solve to start")
-        first.kill()
-        left = record(store, assessment_id)
-        assert left.status is AssessmentStatus.RUNNING and left.worker  # as the crash left it
+def test_a_killed_replicas_submission_runs_at_the_next_start(replicas, database):
+    store = database.store
+    first = replicas.start("first")
+    assessment_id = first.submit(database.token)
+    poll_until(lambda: started(store, assessment_id), 120, "the solve to start")
+    first.kill()
+    left = record(store, assessment_id)
+    assert left.status is AssessmentStatus.RUNNING and left.worker  # as the crash left it
 
-        second = Replica(url, tmp_path / "second.log")
-        replicas.append(second)
-        done = poll_until(lambda: finished(store, assessment_id), 300, "the rerun", interval_s=0.5)
-        assert done.status is AssessmentStatus.DONE, done.error
-        assert done.risk is not None and done.worker not in (None, left.worker)
-    finally:
-        store.dispose()
+    replicas.start("second")
+    done = poll_until(lambda: finished(store, assessment_id), 300, "the rerun", interval_s=0.5)
+    assert done.status is AssessmentStatus.DONE, done.error
+    assert done.risk is not None and done.worker not in (None, left.worker)
 
 
 @pytest.mark.postgres
 @pytest.mark.timeout(900)  # twenty solves after the takeover, on a shared machine
-def test_replicas_take_a_dead_ones_submission_and_never_a_live_ones(
-    replicas, postgres_database, tmp_path
-):
-    store = create_store(postgres_database)
-    _, token = create_token(store, name="ops", role="operator", operator="acme")
-    try:
-        a = Replica(postgres_database, tmp_path / "a.log")
-        b = Replica(postgres_database, tmp_path / "b.log")
-        replicas += [a, b]
-        # Enough work that A cannot finish it all before it is killed, however fast the
-        # machine: one solve at a time, each a few seconds at least.
-        submitted = [a.submit(token) for _ in range(SUBMISSIONS)]
-        owner = record(store, submitted[0]).worker
-        poll_until(lambda: started(store, submitted[0]), 120, "A's first solve to start")
-        time.sleep(2 * RECOVER_S)  # B has looked (at its start and since): A is alive
-        assert {record(store, i).worker for i in submitted} == {owner}
-        a.kill()
-        left = [i for i in submitted if finished(store, i) is None]
-        assert left, "A finished every submission before it was killed"
-        for assessment_id in left:
-            done = poll_until(lambda i=assessment_id: finished(store, i), 300, "B's rerun",
-                              interval_s=0.5)  # fmt: skip
-            assert done.status is AssessmentStatus.DONE, done.error
-            assert done.worker not in (None, owner)
-    finally:
-        store.dispose()
+def test_replicas_take_a_dead_ones_submission_and_never_a_live_ones(replicas, database):
+    store = database.store
+    a = replicas.start("a")
+    replicas.start("b")  # looks for dead replicas' work
+    # Enough work that A cannot finish it all before it is killed, however fast the
+    # machine: one solve at a time, each a few seconds at least.
+    submitted = [a.submit(database.token) for _ in range(SUBMISSIONS)]
+    owner = record(store, submitted[0]).worker
+    poll_until(lambda: started(store, submitted[0]), 120, "A's first solve to start")
+    time.sleep(2 * RECOVER_S)  # B has looked (at its start and since): A is alive
+    assert {record(store, i).worker for i in submitted} == {owner}
+    a.kill()
+    left = [i for i in submitted if finished(store, i) is None]
+    assert left, "A finished every submission before it was killed"
+    for assessment_id in left:
+        done = poll_until(lambda i=assessment_id: finished(store, i), 300, "B's rerun",
+                          interval_s=0.5)  # fmt: skip
+        assert done.status is AssessmentStatus.DONE, done.error
+        assert done.worker not in (None, owner)
 
 
 def some_done(store, batch_id: int) -> bool:
@@ -209,46 +236,32 @@ def assert_taken_over(store, batch_id: int, left: AssessmentBatch, kept: dict[in
 
 
 @pytest.mark.timeout(900)  # two serve starts, a Dask cluster each, on a shared machine
-def test_a_killed_replicas_batch_is_finished_at_the_next_start(replicas, tmp_path):
-    url = f"sqlite:///{tmp_path / 'service.db'}"
-    store = create_store(url)
-    _, token = create_token(store, name="ops", role="operator", operator="acme")
-    try:
-        first = Replica(url, tmp_path / "first.log")
-        replicas.append(first)
-        batch_id = first.submit_batch(token)
-        poll_until(lambda: some_done(store, batch_id), 180, "the batch's first mission")
-        first.kill()
-        left, kept = left_by_the_kill(store, batch_id)
+def test_a_killed_replicas_batch_is_finished_at_the_next_start(replicas, database):
+    store = database.store
+    first = replicas.start("first")
+    batch_id = first.submit_batch(database.token)
+    poll_until(lambda: some_done(store, batch_id), 180, "the batch's first mission")
+    first.kill()
+    left, kept = left_by_the_kill(store, batch_id)
 
-        second = Replica(url, tmp_path / "second.log")
-        replicas.append(second)
-        assert_taken_over(store, batch_id, left, kept)
-    finally:
-        store.dispose()
+    replicas.start("second")
+    assert_taken_over(store, batch_id, left, kept)
 
 
 @pytest.mark.postgres
 @pytest.mark.timeout(900)
-def test_replicas_take_a_dead_ones_batch_and_never_a_live_ones(
-    replicas, postgres_database, tmp_path
-):
-    store = create_store(postgres_database)
-    _, token = create_token(store, name="ops", role="operator", operator="acme")
-    try:
-        a = Replica(postgres_database, tmp_path / "a.log")
-        b = Replica(postgres_database, tmp_path / "b.log")
-        replicas += [a, b]
-        batch_id = a.submit_batch(token)
-        submitted_at = time.monotonic()
-        owner = store.batch(batch_id).worker
-        poll_until(lambda: some_done(store, batch_id), 180, "A's first mission")
-        # B sweeps every RECOVER_S: it has looked at the batch while A was alive.
-        time.sleep(max(0.0, submitted_at + 1.5 * RECOVER_S - time.monotonic()))
-        assert store.batch(batch_id).worker == owner
-        a.kill()
-        left, kept = left_by_the_kill(store, batch_id)
-        assert left.worker == owner
-        assert_taken_over(store, batch_id, left, kept)
-    finally:
-        store.dispose()
+def test_replicas_take_a_dead_ones_batch_and_never_a_live_ones(replicas, database):
+    store = database.store
+    a = replicas.start("a")
+    replicas.start("b")  # looks for dead replicas' work
+    batch_id = a.submit_batch(database.token)
+    submitted_at = time.monotonic()
+    owner = store.batch(batch_id).worker
+    poll_until(lambda: some_done(store, batch_id), 180, "A's first mission")
+    # B sweeps every RECOVER_S: it has looked at the batch while A was alive.
+    time.sleep(max(0.0, submitted_at + 1.5 * RECOVER_S - time.monotonic()))
+    assert store.batch(batch_id).worker == owner
+    a.kill()
+    left, kept = left_by_the_kill(store, batch_id)
+    assert left.worker == owner
+    assert_taken_over(store, batch_id, left, kept)

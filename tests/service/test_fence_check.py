@@ -19,10 +19,17 @@ from prreach_gcs.link import FenceZone
 from prreach_gcs.mission import Command, Home, Mission, MissionItem, format_plan
 from prreach_gcs.service.assessment import AssessmentConfig, assess_mission
 from prreach_gcs.service.errors import BadInputError
-from prreach_gcs.service.fence_check import check_fence, fence_breaches, fence_line, plan_fence
+from prreach_gcs.service.fence_check import (
+    check_fence,
+    fence_breaches,
+    fence_line,
+    fence_reason,
+    plan_fence,
+)
 
 FRAME = LocalFrame(39.9469, -75.1524, 0.0)
 CONFIG = AssessmentConfig(period_steps=20, horizon=10, solve_gains=False)
+MAPS = {"person": GridMap((-1000.0, 1000.0, -1000.0, 1000.0), np.full((4, 4), 0.1))}
 
 
 def deg(north: float, east: float) -> tuple[float, float]:
@@ -46,8 +53,7 @@ def assessment():
     items = [item(Command.NAV_TAKEOFF, 0, 30.0), item(Command.NAV_WAYPOINT, 200, 30.0),
              item(Command.NAV_LAND, 200, 0.0)]  # fmt: skip
     mission = Mission(Home(FRAME.lat_deg, FRAME.lon_deg, 0.0), tuple(items), 5.0)
-    maps = {"person": GridMap((-1000.0, 1000.0, -1000.0, 1000.0), np.full((4, 4), 0.1))}
-    return assess_mission(mission, maps, FRAME, config=CONFIG), mission
+    return assess_mission(mission, MAPS, FRAME, config=CONFIG), mission
 
 
 def test_a_wide_fence_is_never_breached(assessment):
@@ -82,6 +88,33 @@ def test_an_exclusion_circle_beside_the_route_is_entered(assessment):
     assert all(18 < t < 32 for t in times), times
     far = FenceZone(False, center_deg=deg(100, 40), radius_m=6.0)
     assert fence_breaches(found, [far], FRAME) == []
+
+
+def test_the_assessments_own_pass_finds_what_a_second_pass_does(assessment):
+    """A fence given to the assessment is checked on its exposure pass: the same breaches,
+    field for field, as a check afterwards, and the same risks (the fence adds a reason only)."""
+    found, mission = assessment
+    fences = [
+        [square(True, (-100, 300), (-3, 100))],  # every window, west
+        # kept: in the union of two inclusion zones, though the far end leaves the first
+        [square(True, (-100, 202), (-100, 100)), square(True, (150, 300), (-100, 100))],
+        [FenceZone(False, center_deg=deg(100, 9), radius_m=6.0), square(False, (50, 60), (-1, 1))],
+        [square(True, (-100, 300), (-100, 100))],  # kept
+    ]
+    for zones in fences:
+        checked = assess_mission(mission, MAPS, FRAME, config=CONFIG, fence=zones)
+        after = [b.to_dict() for b in fence_breaches(found, zones, FRAME)]
+        assert checked.fence_breaches == after
+        assert checked.fence_reason == (fence_reason(after) if after else None)
+        assert checked.risk == found.risk
+        nominal = found.leg_risks["nominal"]
+        assert all(
+            np.array_equal(checked.leg_risks["nominal"][cause][outcome], risks)
+            for cause, per_outcome in nominal.items()
+            for outcome, risks in per_outcome.items()
+        )
+    assert [bool(fence_breaches(found, zones, FRAME)) for zones in fences] == [1, 0, 1, 0]
+    assert assess_mission(mission, MAPS, FRAME, config=CONFIG).fence_breaches is None
 
 
 def test_a_plans_geofence_is_read_and_checked(assessment):
