@@ -48,7 +48,7 @@ from prreach_gcs.mission import load_mission
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.convert import link_items_from_mission
 from prreach_gcs.service.fleet import GroundFleet
-from prreach_gcs.service.server import SWITCH_INTERVAL_S, GroundService
+from prreach_gcs.service.server import SWITCH_INTERVAL_S, GroundService, ServiceOptions
 from prreach_gcs.service.vehicle import ServiceConfig
 from prreach_gcs.store import EventKind, create_store
 from prreach_gcs.store.access import create_token
@@ -121,7 +121,8 @@ def response_under_load(trials: int, clients: int) -> dict:
         vehicle = 1 + sim.instance
         service = GroundService(
             [f"udpin:127.0.0.1:{sim.ports['gcs_client']}"],
-            store=store, hazard_map=load_map("default"), config=config, sysid=SERVICE_SYSID,
+            store=store, hazard_map=load_map("default"), config=config,
+            options=ServiceOptions(sysid=SERVICE_SYSID),
         ).start()  # fmt: skip
         api = ApiServer(create_app(store=store, fleet=GroundFleet(service)), "127.0.0.1", 0)
         api.start()

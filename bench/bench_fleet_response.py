@@ -42,7 +42,7 @@ from prreach_gcs.maps.registry import load_map
 from prreach_gcs.mission import load_mission
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.convert import link_items_from_mission
-from prreach_gcs.service.server import SWITCH_INTERVAL_S, GroundService
+from prreach_gcs.service.server import SWITCH_INTERVAL_S, GroundService, ServiceOptions
 from prreach_gcs.service.vehicle import ServiceConfig, VehicleSession
 from prreach_gcs.store import EventKind, create_store
 from sim.harness import running_sim
@@ -106,7 +106,8 @@ def measure(sims: list, operators: list, work_in: str, rounds: int, logs: Path) 
     store = create_store(f"sqlite:///{logs}/{work_in}.db")
     service = GroundService(
         [f"udpin:127.0.0.1:{s.ports['gcs_client']}" for s in sims], store=store,
-        hazard_map=load_map("default"), config=config, sysid=SERVICE_SYSID, work_in=work_in,
+        hazard_map=load_map("default"), config=config,
+        options=ServiceOptions(sysid=SERVICE_SYSID), work_in=work_in,
     ).start()  # fmt: skip
     try:
         sessions = []

@@ -37,7 +37,7 @@ from prreach_gcs.maps.registry import load_map
 from prreach_gcs.mission import load_mission
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.convert import link_items_from_mission
-from prreach_gcs.service.server import SWITCH_INTERVAL_S, GroundService
+from prreach_gcs.service.server import SWITCH_INTERVAL_S, GroundService, ServiceOptions
 from prreach_gcs.service.vehicle import ServiceConfig, VehicleSession
 from prreach_gcs.store import EventKind, create_store
 from sim.harness import SimProcess, running_sim
@@ -111,7 +111,8 @@ def measure(sim: SimProcess, work_in: str, trials: int, logs: Path) -> dict[str,
     vehicle = 1 + sim.instance
     service = GroundService(
         [f"udpin:127.0.0.1:{sim.ports['gcs_client']}"], store=store,
-        hazard_map=load_map("default"), config=config, sysid=SERVICE_SYSID, work_in=work_in,
+        hazard_map=load_map("default"), config=config,
+        options=ServiceOptions(sysid=SERVICE_SYSID), work_in=work_in,
     ).start()  # fmt: skip
     operator = MavlinkEndpoint(
         sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]), sysid=250, compid=190

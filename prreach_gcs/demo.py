@@ -34,7 +34,7 @@ from prreach_gcs.report.events import timeline
 from prreach_gcs.report.summary import assessment_lines
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.convert import link_items_from_mission
-from prreach_gcs.service.server import SWITCH_INTERVAL_S, GroundService
+from prreach_gcs.service.server import SWITCH_INTERVAL_S, GroundService, ServiceOptions
 from prreach_gcs.service.vehicle import ServiceConfig, VehicleSession
 from prreach_gcs.store import EventKind, Store, create_store
 from prreach_gcs.store.access import Role, create_token
@@ -97,7 +97,8 @@ def run_demo(options: DemoOptions) -> int:
         vehicle = 1 + sim.instance
         service = GroundService(
             [f"udpin:127.0.0.1:{sim.ports['gcs_client']}"],
-            store=store, hazard_map=hazard_map, config=config, sysid=SERVICE_SYSID,
+            store=store, hazard_map=hazard_map, config=config,
+            options=ServiceOptions(sysid=SERVICE_SYSID),
             render_png=assessment_png,
         ).start()  # fmt: skip
         operator = MavlinkEndpoint(

@@ -16,7 +16,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from prreach_gcs.api.deps import Batches
 from prreach_gcs.api.server import DEFAULT_HTTP, ApiServer, service_api
@@ -27,7 +27,13 @@ from prreach_gcs.report.assessment import assessment_png
 from prreach_gcs.report.events import format_event
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.hazards import HazardConfig
-from prreach_gcs.service.server import DEFAULT_URL, SWITCH_INTERVAL_S, GroundService, signing_keys
+from prreach_gcs.service.server import (
+    DEFAULT_URL,
+    SWITCH_INTERVAL_S,
+    GroundService,
+    ServiceOptions,
+    signing_keys,
+)
 from prreach_gcs.service.vehicle import ServiceConfig
 from prreach_gcs.store import DEFAULT_URL as DEFAULT_DB
 from prreach_gcs.store import Event, Store, create_store
@@ -52,11 +58,8 @@ class ServeOptions:
     threshold: float = DEFAULTS.assessment.threshold
     wind_threshold_m_s: float = DEFAULTS.hazards.wind_threshold_m_s
     deadline_s: float = DEFAULTS.response_deadline_s
-    sysid: int = 245
-    operator: str | None = None
     signing_keys: tuple[str, ...] = ()  # FILE or URL=FILE
-    vehicles: tuple[int, ...] = ()
-    workers: int = 2
+    service: ServiceOptions = field(default_factory=ServiceOptions)  # id, pool, vehicles, ...
     duration_s: float | None = None
 
 
@@ -100,8 +103,8 @@ def run_serve(
 
 
 def _compose(options: ServeOptions, batches: Callable[[Store, str], Batches] | None) -> _Process:
-    if not 1 <= options.workers <= MAX_WORKERS:
-        raise ValueError(f"--workers must be 1..{MAX_WORKERS}, got {options.workers}")
+    if not 1 <= options.service.workers <= MAX_WORKERS:
+        raise ValueError(f"--workers must be 1..{MAX_WORKERS}, got {options.service.workers}")
     hazard_map = load_map(options.map_name)
     config = ServiceConfig(
         assessment=AssessmentConfig(threshold=options.threshold),
@@ -120,12 +123,9 @@ def _compose(options: ServeOptions, batches: Callable[[Store, str], Batches] | N
             store=store,
             hazard_map=hazard_map,
             config=config,
-            sysid=options.sysid,
-            workers=options.workers,
-            operator=options.operator,
+            options=options.service,
             render_png=assessment_png,
             signing_keys=keys,
-            vehicles=options.vehicles,
         )
     http = None
     if options.http != "none":

@@ -17,7 +17,7 @@ import logging
 from prreach_gcs.api.deps import Batches
 from prreach_gcs.api.server import DEFAULT_HTTP
 from prreach_gcs.api.serving import DEFAULTS, MAX_WORKERS, ServeOptions, run_serve
-from prreach_gcs.service.server import DEFAULT_URL
+from prreach_gcs.service.server import DEFAULT_URL, ServiceOptions
 from prreach_gcs.store import DEFAULT_URL as DEFAULT_DB
 from prreach_gcs.store import Store
 
@@ -75,7 +75,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--sysid",
         type=int,
-        default=245,
+        default=ServiceOptions.sysid,
         help="our MAVLink system id (set the vehicle's COM_ARM_AUTH_ID to it)",
     )
     parser.add_argument(
@@ -96,10 +96,10 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--workers",
         type=int,
-        default=ServeOptions.workers,
+        default=ServiceOptions.workers,
         metavar="N",
         help=f"the service's worker processes for assessments and solves (default "
-        f"{ServeOptions.workers}, at most {MAX_WORKERS}; --mavlink none: the API's one)",
+        f"{ServiceOptions.workers}, at most {MAX_WORKERS}; --mavlink none: the API's one)",
     )
     parser.add_argument("--duration", type=float, default=None, help="stop after SECONDS")
     parser.set_defaults(func=run)
@@ -115,11 +115,13 @@ def run(args: argparse.Namespace) -> int:
         threshold=args.threshold,
         wind_threshold_m_s=args.wind_threshold,
         deadline_s=args.deadline,
-        sysid=args.sysid,
-        operator=args.operator,
         signing_keys=tuple(args.signing_key or ()),
-        vehicles=tuple(args.vehicle or ()),
-        workers=args.workers,
+        service=ServiceOptions(
+            sysid=args.sysid,
+            workers=args.workers,
+            operator=args.operator,
+            vehicles=tuple(args.vehicle or ()),
+        ),
         duration_s=args.duration,
     )
     return run_serve(options, batches=functools.partial(_dask_batches, args.dask_scheduler))

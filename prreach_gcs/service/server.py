@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Collection, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
+from dataclasses import dataclass
 from typing import Literal
 
 from prreach_gcs.link import LinkRouter, MavlinkEndpoint, Message, load_signing_key, open_endpoint
@@ -34,7 +35,7 @@ from prreach_gcs.service.workers import (
 from prreach_gcs.store import Store
 from prreach_gcs.store.access import assign_vehicle
 
-__all__ = ["DEFAULT_URL", "SWITCH_INTERVAL_S", "GroundService", "signing_keys"]
+__all__ = ["DEFAULT_URL", "SWITCH_INTERVAL_S", "GroundService", "ServiceOptions", "signing_keys"]
 
 log = logging.getLogger(__name__)
 
@@ -49,6 +50,16 @@ SWITCH_INTERVAL_S = 0.0005
 # A session commands only while its lease has this long left: a gain upload (~100 round
 # trips) then finishes before any other replica could take the vehicle.
 COMMAND_MARGIN_S = 1.0
+
+
+@dataclass(frozen=True)
+class ServiceOptions:
+    """How a :class:`GroundService` speaks and works (``serve``'s flags of the same names)."""
+
+    sysid: int = 245  # ours on MAVLink (the vehicle's COM_ARM_AUTH_ID)
+    workers: int = 2  # processes of the worker pool
+    operator: str | None = None  # the organisation its newly heard vehicles are assigned to
+    vehicles: tuple[int, ...] = ()  # the system ids each link serves (default: its first)
 
 
 def signing_keys(specs: Sequence[str], urls: Sequence[str]) -> dict[str, bytes]:
@@ -102,17 +113,14 @@ class GroundService:
         store: Store,
         hazard_map: NamedMap,
         config: ServiceConfig | None = None,
-        sysid: int = 245,
+        options: ServiceOptions = ServiceOptions(),
         compid: int = 190,
-        workers: int = 2,
         max_queued: int = DEFAULT_MAX_QUEUED,
         work_in: Literal["processes", "threads"] = "processes",
-        operator: str | None = None,
         render_png: PngRenderer | None = None,
         signing_keys: Mapping[str, bytes] | None = None,
-        vehicles: Collection[int] = (),
     ) -> None:
-        self.vehicles = frozenset(vehicles)
+        self.vehicles = frozenset(options.vehicles)
         if len(self.vehicles) > MAX_VEHICLES_PER_LINK or not all(
             1 <= v <= 255 for v in self.vehicles
         ):
@@ -122,16 +130,17 @@ class GroundService:
             )
         self._ignored: set[tuple[str, int]] = set()
         self.store, self.map = store, hazard_map
-        self.operator = operator  # the organisation its newly heard vehicles are assigned to
+        self.operator = options.operator
         self.render_png = render_png
         self.config = config or ServiceConfig()
-        self.sysid = sysid
-        # Threads only to compare (bench_response): a solve there holds this process's GIL.
+        self.sysid = options.sysid
         self.routers = {
             url: LinkRouter(endpoint)
-            for url, endpoint in _open_all(urls, sysid, compid, signing_keys or {})
+            for url, endpoint in _open_all(urls, self.sysid, compid, signing_keys or {})
         }
-        # After the links: a bad URL must leave no worker behind.
+        # After the links: a bad URL must leave no worker behind.  Threads only to compare
+        # (bench_response): a solve there holds this process's GIL.
+        workers = options.workers
         self.work: WorkPool = (
             process_pool(hazard_map, self.config.assessment, workers, max_queued=max_queued)
             if work_in == "processes"

@@ -34,7 +34,7 @@ from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.convert import link_items_from_mission
 from prreach_gcs.service.fleet import GroundFleet
 from prreach_gcs.service.hazards import HazardConfig
-from prreach_gcs.service.server import GroundService
+from prreach_gcs.service.server import GroundService, ServiceOptions
 from prreach_gcs.service.vehicle import ServiceConfig
 from prreach_gcs.store import EventKind
 from prreach_gcs.store.access import create_token
@@ -62,7 +62,7 @@ def linked(sims, store):
         store=store,
         hazard_map=load_map("default"),
         config=config,
-        operator="acme",
+        options=ServiceOptions(operator="acme"),
         render_png=assessment_png,
     ).start()
     server = ApiServer(create_app(store=store, fleet=GroundFleet(service)), "127.0.0.1", 0)

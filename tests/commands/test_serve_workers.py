@@ -4,17 +4,21 @@ from __future__ import annotations
 
 from prreach_gcs.api.serving import ServeOptions, _compose
 from prreach_gcs.cli import build_parser
+from prreach_gcs.service.server import ServiceOptions
 
 
 def test_serve_has_two_workers_by_default():
     args = build_parser(("serve",)).parse_args(["serve"])
-    assert args.workers == 2 == ServeOptions().workers
+    assert args.workers == 2 == ServeOptions().service.workers
     assert build_parser(("serve",)).parse_args(["serve", "--workers", "3"]).workers == 3
 
 
 def test_the_service_pool_has_the_workers_asked_for(tmp_path):
     options = ServeOptions(
-        urls=("udpin:127.0.0.1:0",), http="none", db=str(tmp_path / "s.db"), workers=3
+        urls=("udpin:127.0.0.1:0",),
+        http="none",
+        db=str(tmp_path / "s.db"),
+        service=ServiceOptions(workers=3),
     )
     process = _compose(options, batches=None)
     assert process.service is not None and process.http is None

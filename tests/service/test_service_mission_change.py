@@ -7,7 +7,7 @@ from prreach_gcs.link import CommandClient, MavlinkEndpoint, MissionClient, wait
 from prreach_gcs.maps import load_map
 from prreach_gcs.mission import parse_mission
 from prreach_gcs.service.convert import link_items_from_mission
-from prreach_gcs.service.server import GroundService
+from prreach_gcs.service.server import GroundService, ServiceOptions
 from prreach_gcs.store import EventKind, create_store
 from tests.service.test_service_restart import FAST
 from tests.service.test_service_sim import (
@@ -25,7 +25,11 @@ def test_a_mission_replaced_while_armed_is_reassessed_at_once(sims, tmp_path):
     url = f"udpin:127.0.0.1:{sim.ports['gcs_client']}"
     store = create_store(f"sqlite:///{tmp_path / 'service.db'}")
     service = GroundService(
-        [url], store=store, hazard_map=load_map("default"), config=FAST, sysid=SERVICE_SYSID
+        [url],
+        store=store,
+        hazard_map=load_map("default"),
+        config=FAST,
+        options=ServiceOptions(sysid=SERVICE_SYSID),
     ).start()
     operator = MavlinkEndpoint(
         sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]), sysid=250, compid=190

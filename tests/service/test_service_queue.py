@@ -9,7 +9,7 @@ from prreach_gcs.mission import load_mission
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.convert import link_items_from_mission
 from prreach_gcs.service.hazards import HazardConfig
-from prreach_gcs.service.server import GroundService
+from prreach_gcs.service.server import GroundService, ServiceOptions
 from prreach_gcs.service.vehicle import ServiceConfig
 from prreach_gcs.store import EventKind, create_store
 from tests.service.test_service_sim import MALL, MALL_HOME, SERVICE_SYSID, wait_until
@@ -24,7 +24,7 @@ def test_a_hazard_during_the_assessment_is_answered_after_it(sims, tmp_path):
         hazards=HazardConfig(wind_threshold_m_s=6.0),
     )
     service = GroundService([url], store=store, hazard_map=load_map("default"), config=config,
-                            sysid=SERVICE_SYSID).start()  # fmt: skip
+                            options=ServiceOptions(sysid=SERVICE_SYSID)).start()  # fmt: skip
     operator = MavlinkEndpoint(
         sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]), sysid=250, compid=190
     )

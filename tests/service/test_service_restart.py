@@ -10,7 +10,7 @@ from prreach_gcs.mission import load_mission
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.convert import link_items_from_mission
 from prreach_gcs.service.hazards import HazardConfig
-from prreach_gcs.service.server import GroundService
+from prreach_gcs.service.server import GroundService, ServiceOptions
 from prreach_gcs.service.vehicle import ServiceConfig
 from prreach_gcs.store import EventKind, create_store
 from tests.service.test_service_sim import (
@@ -41,7 +41,11 @@ def test_a_flight_left_open_is_closed_and_the_next_flight_gets_its_mission(sims,
     MissionClient(operator, vehicle).upload(link_items_from_mission(load_mission(MALL)))
     assert CommandClient(operator, vehicle).long(ARM, 1.0).accepted  # armed before we start
     service = GroundService(
-        [url], store=store, hazard_map=load_map("default"), config=FAST, sysid=SERVICE_SYSID
+        [url],
+        store=store,
+        hazard_map=load_map("default"),
+        config=FAST,
+        options=ServiceOptions(sysid=SERVICE_SYSID),
     ).start()
     try:
         wait_until(lambda: store.flight(stale.id).ended_at is not None, 15.0, "stale flight closed")
@@ -63,7 +67,11 @@ def test_a_bad_home_position_is_one_log_line(sims, tmp_path, caplog):
     vehicle, url = 1 + sim.instance, f"udpin:127.0.0.1:{sim.ports['gcs_client']}"
     store = create_store(f"sqlite:///{tmp_path / 'service.db'}")
     service = GroundService(
-        [url], store=store, hazard_map=load_map("default"), config=FAST, sysid=SERVICE_SYSID
+        [url],
+        store=store,
+        hazard_map=load_map("default"),
+        config=FAST,
+        options=ServiceOptions(sysid=SERVICE_SYSID),
     ).start()
     try:
         session = wait_until(lambda: service.session(vehicle), 30.0, "a vehicle session")
@@ -100,7 +108,7 @@ def test_a_restarted_service_answers_a_hazard_at_once_with_the_stored_sets(sims,
         sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]), sysid=250, compid=190
     )
     first = GroundService([url], store=store, hazard_map=load_map("default"), config=config,
-                          sysid=SERVICE_SYSID).start()  # fmt: skip
+                          options=ServiceOptions(sysid=SERVICE_SYSID)).start()  # fmt: skip
     try:
         assert wait_for(operator, lambda m: m.name == "HEARTBEAT", 30.0), sim.log_text()
         MissionClient(operator, vehicle).upload(link_items_from_mission(load_mission(MALL)))
@@ -111,7 +119,7 @@ def test_a_restarted_service_answers_a_hazard_at_once_with_the_stored_sets(sims,
     finally:
         first.stop()
     second = GroundService([url], store=store, hazard_map=load_map("default"), config=config,
-                           sysid=SERVICE_SYSID).start()  # fmt: skip
+                           options=ServiceOptions(sysid=SERVICE_SYSID)).start()  # fmt: skip
     try:
         wait_until(lambda: len(store.events(kinds=[EventKind.MISSION_CHANGED])) == 2, 30.0,
                    "the restarted service re-assessing", store, sim)  # fmt: skip

@@ -7,7 +7,7 @@ import os
 
 from prreach_gcs.link import MavlinkEndpoint, ParamClient, wait_for
 from prreach_gcs.maps import load_map
-from prreach_gcs.service.server import GroundService
+from prreach_gcs.service.server import GroundService, ServiceOptions
 from prreach_gcs.store import EventKind, create_store
 from tests.service.test_service_restart import FAST
 from tests.service.test_service_sim import (
@@ -27,7 +27,8 @@ def test_a_signed_link_answers_a_hazard_with_verified_gains(sims, tmp_path):
     url = f"udpin:127.0.0.1:{sim.ports['gcs_client']}"
     store = create_store(f"sqlite:///{tmp_path / 'service.db'}")
     service = GroundService([url], store=store, hazard_map=load_map("default"), config=FAST,
-                            sysid=SERVICE_SYSID, signing_keys={url: key}).start()  # fmt: skip
+                            options=ServiceOptions(sysid=SERVICE_SYSID),
+                            signing_keys={url: key}).start()  # fmt: skip
     operator = MavlinkEndpoint(
         sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]), sysid=250, compid=190
     )

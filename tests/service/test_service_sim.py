@@ -22,7 +22,7 @@ from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.contingencies import Action
 from prreach_gcs.service.convert import link_items_from_mission
 from prreach_gcs.service.hazards import HazardConfig
-from prreach_gcs.service.server import GroundService
+from prreach_gcs.service.server import GroundService, ServiceOptions
 from prreach_gcs.service.vehicle import ServiceConfig
 from prreach_gcs.store import EventKind, GainOrigin, GainStatus, Verdict, create_store
 from sim.harness import poll_until
@@ -65,7 +65,7 @@ def start(sims, tmp_path, *, threshold: float, home: str | None, solve_gains: bo
         store=store,
         hazard_map=load_map("default"),
         config=config,
-        sysid=SERVICE_SYSID,
+        options=ServiceOptions(sysid=SERVICE_SYSID),
     ).start()
     operator = MavlinkEndpoint(
         sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]), sysid=250, compid=190

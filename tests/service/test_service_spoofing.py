@@ -8,7 +8,7 @@ import time
 
 from prreach_gcs.link import MavlinkEndpoint, wait_for
 from prreach_gcs.maps import load_map
-from prreach_gcs.service.server import GroundService
+from prreach_gcs.service.server import GroundService, ServiceOptions
 from prreach_gcs.store import EventKind, create_store
 from sim.harness import SimProcess, claim_instance
 from tests.service.test_service_restart import FAST
@@ -32,7 +32,11 @@ def test_spoofed_datagrams_neither_capture_the_link_nor_steer_the_service(tmp_pa
     url = f"udpin:127.0.0.1:{sim.ports['gcs_client']}"
     store = create_store(f"sqlite:///{tmp_path / 'service.db'}")
     service = GroundService(
-        [url], store=store, hazard_map=load_map("default"), config=FAST, sysid=SERVICE_SYSID
+        [url],
+        store=store,
+        hazard_map=load_map("default"),
+        config=FAST,
+        options=ServiceOptions(sysid=SERVICE_SYSID),
     ).start()
     vehicle = 1 + claim.instance
     spoofer = MavlinkEndpoint(0, ("127.0.0.1", sim.ports["gcs_client"]), sysid=vehicle, compid=1)

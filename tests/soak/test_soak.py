@@ -18,7 +18,7 @@ from prreach_gcs.link import MavlinkEndpoint, wait_for
 from prreach_gcs.maps import load_map
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.hazards import HazardConfig
-from prreach_gcs.service.server import GroundService
+from prreach_gcs.service.server import GroundService, ServiceOptions
 from prreach_gcs.service.vehicle import ServiceConfig
 from prreach_gcs.store import EventKind, create_store
 from tests.service.test_service_sim import (
@@ -74,7 +74,7 @@ def test_three_vehicles_one_service_under_hazards_spoofers_and_garbage(sims, tmp
         mission_poll_s=2.0,
     )
     service = GroundService(urls, store=store, hazard_map=load_map("default"), config=config,
-                            sysid=SERVICE_SYSID).start()  # fmt: skip
+                            options=ServiceOptions(sysid=SERVICE_SYSID)).start()  # fmt: skip
     operators = [
         MavlinkEndpoint(
             s.ports["api_client"], ("127.0.0.1", s.ports["api_vehicle"]), sysid=250, compid=190

@@ -30,7 +30,7 @@ from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.fleet import GroundFleet
 from prreach_gcs.service.hazards import HazardConfig
 from prreach_gcs.service.jobs import AssessmentQueue
-from prreach_gcs.service.server import GroundService
+from prreach_gcs.service.server import GroundService, ServiceOptions
 from prreach_gcs.service.vehicle import ServiceConfig
 from prreach_gcs.store import Store, create_store
 from prreach_gcs.store.access import create_token
@@ -151,8 +151,9 @@ def flight(tmp_path_factory) -> Iterator[Flight]:
         sim = pool.start(speed=1.0, extra_args=("--home", MISSION_HOME))
         service = GroundService(
             [f"udpin:127.0.0.1:{sim.ports['gcs_client']}"], store=store,
-            hazard_map=load_map("default"), config=config, sysid=SERVICE_SYSID,
-            operator=ORGANISATION, render_png=assessment_png,
+            hazard_map=load_map("default"), config=config,
+            options=ServiceOptions(sysid=SERVICE_SYSID, operator=ORGANISATION),
+            render_png=assessment_png,
         ).start()  # fmt: skip
         operator = MavlinkEndpoint(
             sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]), sysid=250,
