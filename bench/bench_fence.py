@@ -47,7 +47,6 @@ def measure(mission_path: str, repeats: int) -> dict:
     from prreach_gcs.maps.registry import load_map
     from prreach_gcs.mission import load_mission
     from prreach_gcs.service.assessment import AssessmentConfig, assess_mission
-    from prreach_gcs.service.fence_check import check_fence
 
     named = load_map("default")
     frame = named.frame
@@ -81,7 +80,9 @@ def measure(mission_path: str, repeats: int) -> dict:
     def fenced():
         if "fence" in inspect.signature(assess_mission).parameters:  # on the exposure pass
             return assess(fence=zones)
-        assessment = assess()  # an earlier version: a second pass over the footprints
+        from prreach_gcs.service.fence_check import check_fence  # an earlier version's
+
+        assessment = assess()  # a second pass over the footprints
         check_fence(assessment, zones, frame)
         return assessment
 

@@ -42,7 +42,6 @@ __all__ = [
     "Fence",
     "FenceBreach",
     "FenceWatch",
-    "check_fence",
     "fence_breaches",
     "fence_line",
     "fence_reason",
@@ -198,7 +197,9 @@ def fence_breaches(
     assessment: MissionAssessment, zones: Sequence[FenceZone], frame: LocalFrame
 ) -> list[FenceBreach]:
     """Every (cause, window) whose footprints with the nominal gains leave the fence ``zones``
-    at some risk step (in time order per cause); empty when there is no fence."""
+    at some risk step (in time order per cause); empty when there is no fence.  A second
+    pass over the footprints: for a fence known after the assessment (``assess_mission``'s
+    ``fence`` checks on its own pass)."""
     if not zones or assessment.K_nominal is None:
         return []
     watch = FenceWatch(zones, frame)
@@ -209,17 +210,9 @@ def fence_breaches(
     return watch.breaches()
 
 
-def check_fence(
-    assessment: MissionAssessment, zones: Sequence[FenceZone], frame: LocalFrame
-) -> None:
-    """Set ``assessment.fence_breaches`` (left ``None`` when there is no fence to check), and
-    reject the mission when there are any: PX4 enforces the fence (``GF_ACTION``)."""
-    if zones:
-        record_breaches(assessment, fence_breaches(assessment, zones, frame))
-
-
 def record_breaches(assessment: MissionAssessment, breaches: Sequence[FenceBreach]) -> None:
-    """Set ``assessment``'s fence breaches and the verdict's reason they give."""
+    """Set ``assessment``'s fence breaches, and with any the verdict's reason: a breach
+    rejects the mission (PX4 enforces the fence, ``GF_ACTION``)."""
     assessment.fence_breaches = [b.to_dict() for b in breaches]
     assessment.fence_reason = fence_reason(assessment.fence_breaches)
 

@@ -20,11 +20,11 @@ from prreach_gcs.mission import Command, Home, Mission, MissionItem, format_plan
 from prreach_gcs.service.assessment import AssessmentConfig, assess_mission
 from prreach_gcs.service.errors import BadInputError
 from prreach_gcs.service.fence_check import (
-    check_fence,
     fence_breaches,
     fence_line,
     fence_reason,
     plan_fence,
+    record_breaches,
 )
 
 FRAME = LocalFrame(39.9469, -75.1524, 0.0)
@@ -114,11 +114,10 @@ def test_the_assessments_own_pass_finds_what_a_second_pass_does(assessment):
             for outcome, risks in per_outcome.items()
         )
     assert [bool(fence_breaches(found, zones, FRAME)) for zones in fences] == [1, 0, 1, 0]
-    assert assess_mission(mission, MAPS, FRAME, config=CONFIG).fence_breaches is None
 
 
 def test_a_plans_geofence_is_read_and_checked(assessment):
-    found, mission = assessment
+    _, mission = assessment
     document = json.loads(format_plan(mission))
     west = square(True, (-100, 300), (-3, 100))
     document["geoFence"]["polygons"] = [
@@ -132,12 +131,12 @@ def test_a_plans_geofence_is_read_and_checked(assessment):
     assert zones[0].inclusion and len(zones[0].vertices_deg) == 4
     assert zones[1] == FenceZone(False, center_deg=deg(100, 40), radius_m=6.0)
     assert fence_line(None) is None
-    check_fence(found, [], FRAME)
-    assert found.fence_breaches is None and found.to_dict()["fence_breaches"] is None
-    check_fence(found, zones, FRAME)
-    assert found.fence_breaches and found.to_dict()["fence_breaches"] == found.fence_breaches
-    assert fence_line(found.fence_breaches).startswith("fence: ")
-    assert "outside every inclusion zone" in fence_line(found.fence_breaches)
+    unfenced = assess_mission(mission, MAPS, FRAME, config=CONFIG, fence=[])
+    assert unfenced.fence_breaches is None and unfenced.to_dict()["fence_breaches"] is None
+    fenced = assess_mission(mission, MAPS, FRAME, config=CONFIG, fence=zones)
+    assert fenced.fence_breaches and fenced.to_dict()["fence_breaches"] == fenced.fence_breaches
+    assert fence_line(fenced.fence_breaches).startswith("fence: ")
+    assert "outside every inclusion zone" in fence_line(fenced.fence_breaches)
     assert (
         fence_line([]) == "fence: every risk step's reach-set footprint stays inside the geofence"
     )
@@ -214,16 +213,17 @@ def test_a_breach_rejects_the_mission_and_says_why(assessment):
     found, _ = assessment
     fresh = dataclasses.replace(found, fence_breaches=None, fence_reason=None)  # as assessed
     assert fresh.verdict is Verdict.ACCEPT and fresh.verdict_reason is None
-    check_fence(fresh, [square(True, (-100, 300), (-3, 100))], FRAME)
+    record_breaches(fresh, fence_breaches(found, [square(True, (-100, 300), (-3, 100))], FRAME))
     document = fresh.to_dict()
     assert fresh.verdict is Verdict.REJECT and document["verdict"] == "reject"
     assert document["reason"].startswith("reach set leaves the geofence: ")
     assert "outside every inclusion zone" in document["reason"]
-    check_fence(fresh, [square(True, (-100, 300), (-100, 100))], FRAME)  # a fence it keeps
+    kept = fence_breaches(found, [square(True, (-100, 300), (-100, 100))], FRAME)
+    record_breaches(fresh, kept)  # a fence it keeps
     assert fresh.fence_breaches == [] and fresh.verdict is Verdict.ACCEPT
     assert fresh.to_dict()["reason"] is None
     off_map = dataclasses.replace(fresh, reason="outside the hazard map")
-    check_fence(off_map, [square(True, (-100, 300), (-3, 100))], FRAME)
+    record_breaches(off_map, fence_breaches(found, [square(True, (-100, 300), (-3, 100))], FRAME))
     assert off_map.to_dict()["reason"].startswith(
         "outside the hazard map; reach set leaves the geofence: "
     )
