@@ -28,7 +28,9 @@ from prreach_gcs.service.fence_check import (
 )
 
 FRAME = LocalFrame(39.9469, -75.1524, 0.0)
-CONFIG = AssessmentConfig(period_steps=20, horizon=10, solve_gains=False)
+# Every cause from the same 5 m box (the uniform model), the geometry the tests work out by
+# hand; under city the GPS glitch starts from 15 m (tests/service/test_exposure.py).
+CONFIG = AssessmentConfig(period_steps=20, horizon=10, solve_gains=False, hazard_model="uniform")
 MAPS = {"person": GridMap((-1000.0, 1000.0, -1000.0, 1000.0), np.full((4, 4), 0.1))}
 
 
