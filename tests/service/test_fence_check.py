@@ -19,12 +19,19 @@ from prreach_gcs.link import FenceZone
 from prreach_gcs.mission import Command, Home, Mission, MissionItem, format_plan
 from prreach_gcs.service.assessment import AssessmentConfig, assess_mission
 from prreach_gcs.service.errors import BadInputError
-from prreach_gcs.service.fence_check import check_fence, fence_breaches, fence_line, plan_fence
+from prreach_gcs.service.fence_check import (
+    fence_breaches,
+    fence_line,
+    fence_reason,
+    plan_fence,
+    record_breaches,
+)
 
 FRAME = LocalFrame(39.9469, -75.1524, 0.0)
 # Every cause from the same 5 m box (the uniform model), the geometry the tests work out by
 # hand; under city the GPS glitch starts from 15 m (tests/service/test_exposure.py).
 CONFIG = AssessmentConfig(period_steps=20, horizon=10, solve_gains=False, hazard_model="uniform")
+MAPS = {"person": GridMap((-1000.0, 1000.0, -1000.0, 1000.0), np.full((4, 4), 0.1))}
 
 
 def deg(north: float, east: float) -> tuple[float, float]:
@@ -48,8 +55,7 @@ def assessment():
     items = [item(Command.NAV_TAKEOFF, 0, 30.0), item(Command.NAV_WAYPOINT, 200, 30.0),
              item(Command.NAV_LAND, 200, 0.0)]  # fmt: skip
     mission = Mission(Home(FRAME.lat_deg, FRAME.lon_deg, 0.0), tuple(items), 5.0)
-    maps = {"person": GridMap((-1000.0, 1000.0, -1000.0, 1000.0), np.full((4, 4), 0.1))}
-    return assess_mission(mission, maps, FRAME, config=CONFIG), mission
+    return assess_mission(mission, MAPS, FRAME, config=CONFIG), mission
 
 
 def test_a_wide_fence_is_never_breached(assessment):
@@ -86,8 +92,34 @@ def test_an_exclusion_circle_beside_the_route_is_entered(assessment):
     assert fence_breaches(found, [far], FRAME) == []
 
 
-def test_a_plans_geofence_is_read_and_checked(assessment):
+def test_the_assessments_own_pass_finds_what_a_second_pass_does(assessment):
+    """A fence given to the assessment is checked on its exposure pass: the same breaches,
+    field for field, as a check afterwards, and the same risks (the fence adds a reason only)."""
     found, mission = assessment
+    fences = [
+        [square(True, (-100, 300), (-3, 100))],  # every window, west
+        # kept: in the union of two inclusion zones, though the far end leaves the first
+        [square(True, (-100, 202), (-100, 100)), square(True, (150, 300), (-100, 100))],
+        [FenceZone(False, center_deg=deg(100, 9), radius_m=6.0), square(False, (50, 60), (-1, 1))],
+        [square(True, (-100, 300), (-100, 100))],  # kept
+    ]
+    for zones in fences:
+        checked = assess_mission(mission, MAPS, FRAME, config=CONFIG, fence=zones)
+        after = [b.to_dict() for b in fence_breaches(found, zones, FRAME)]
+        assert checked.fence_breaches == after
+        assert checked.fence_reason == (fence_reason(after) if after else None)
+        assert checked.risk == found.risk
+        nominal = found.leg_risks["nominal"]
+        assert all(
+            np.array_equal(checked.leg_risks["nominal"][cause][outcome], risks)
+            for cause, per_outcome in nominal.items()
+            for outcome, risks in per_outcome.items()
+        )
+    assert [bool(fence_breaches(found, zones, FRAME)) for zones in fences] == [1, 0, 1, 0]
+
+
+def test_a_plans_geofence_is_read_and_checked(assessment):
+    _, mission = assessment
     document = json.loads(format_plan(mission))
     west = square(True, (-100, 300), (-3, 100))
     document["geoFence"]["polygons"] = [
@@ -101,12 +133,12 @@ def test_a_plans_geofence_is_read_and_checked(assessment):
     assert zones[0].inclusion and len(zones[0].vertices_deg) == 4
     assert zones[1] == FenceZone(False, center_deg=deg(100, 40), radius_m=6.0)
     assert fence_line(None) is None
-    check_fence(found, [], FRAME)
-    assert found.fence_breaches is None and found.to_dict()["fence_breaches"] is None
-    check_fence(found, zones, FRAME)
-    assert found.fence_breaches and found.to_dict()["fence_breaches"] == found.fence_breaches
-    assert fence_line(found.fence_breaches).startswith("fence: ")
-    assert "outside every inclusion zone" in fence_line(found.fence_breaches)
+    unfenced = assess_mission(mission, MAPS, FRAME, config=CONFIG, fence=[])
+    assert unfenced.fence_breaches is None and unfenced.to_dict()["fence_breaches"] is None
+    fenced = assess_mission(mission, MAPS, FRAME, config=CONFIG, fence=zones)
+    assert fenced.fence_breaches and fenced.to_dict()["fence_breaches"] == fenced.fence_breaches
+    assert fence_line(fenced.fence_breaches).startswith("fence: ")
+    assert "outside every inclusion zone" in fence_line(fenced.fence_breaches)
     assert (
         fence_line([]) == "fence: every risk step's reach-set footprint stays inside the geofence"
     )
@@ -183,16 +215,17 @@ def test_a_breach_rejects_the_mission_and_says_why(assessment):
     found, _ = assessment
     fresh = dataclasses.replace(found, fence_breaches=None, fence_reason=None)  # as assessed
     assert fresh.verdict is Verdict.ACCEPT and fresh.verdict_reason is None
-    check_fence(fresh, [square(True, (-100, 300), (-3, 100))], FRAME)
+    record_breaches(fresh, fence_breaches(found, [square(True, (-100, 300), (-3, 100))], FRAME))
     document = fresh.to_dict()
     assert fresh.verdict is Verdict.REJECT and document["verdict"] == "reject"
     assert document["reason"].startswith("reach set leaves the geofence: ")
     assert "outside every inclusion zone" in document["reason"]
-    check_fence(fresh, [square(True, (-100, 300), (-100, 100))], FRAME)  # a fence it keeps
+    kept = fence_breaches(found, [square(True, (-100, 300), (-100, 100))], FRAME)
+    record_breaches(fresh, kept)  # a fence it keeps
     assert fresh.fence_breaches == [] and fresh.verdict is Verdict.ACCEPT
     assert fresh.to_dict()["reason"] is None
     off_map = dataclasses.replace(fresh, reason="outside the hazard map")
-    check_fence(off_map, [square(True, (-100, 300), (-3, 100))], FRAME)
+    record_breaches(off_map, fence_breaches(found, [square(True, (-100, 300), (-3, 100))], FRAME))
     assert off_map.to_dict()["reason"].startswith(
         "outside the hazard map; reach set leaves the geofence: "
     )
