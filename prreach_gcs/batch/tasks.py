@@ -3,7 +3,8 @@
 Workers get the text, not a path, so a worker on another host needs no shared file system;
 the hazard map arrives once per worker (scattered by :func:`prreach_gcs.batch.run_batch`).
 The assessment is :func:`prreach_gcs.service.assessment.assess_mission`, the same call as
-``prreach-gcs assess``, so a batch's figures are that command's figures.
+``prreach-gcs assess`` (with a ``.plan``'s geofence), so a batch's figures and verdicts are that
+command's.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from distributed import get_worker
 from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.mission import parse_mission
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
+from prreach_gcs.service.fence_check import plan_fence
 
 __all__ = ["STARTED_TOPIC", "MissionOutcome", "announced", "assess_text", "file_sha256", "naming"]
 
@@ -61,8 +63,9 @@ def assess_text(
     try:
         mission = parse_mission(text, source=file, cruise_speed_m_s=cruise_speed_m_s)
         assessment = assess_mission(
-            mission, named.maps, named.frame, config=config, map_name=named.name
-        )
+            mission, named.maps, named.frame, config=config, map_name=named.name,
+            fence=plan_fence(text),  # a .plan's geoFence section, if any
+        )  # fmt: skip
     except ValueError as error:  # bad mission files and degenerate geometry (the engine's
         # errors subclass ValueError or RuntimeError; other failures fail the task, and the
         # driver records them just the same)

@@ -13,8 +13,10 @@ import pytest
 from dask.distributed import Client, get_task_stream
 
 from prreach_gcs.batch import read_sources, run_batch
+from prreach_gcs.batch.tasks import assess_text
 from prreach_gcs.cli import main
 from prreach_gcs.maps import load_map
+from prreach_gcs.mission import DEFAULT_CRUISE_SPEED_M_S
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.store import BatchStatus, Verdict, create_store
 
@@ -119,3 +121,22 @@ def test_the_map_goes_to_each_worker_once_and_each_mission_is_one_task(
 def client_workers(address: str) -> list[str]:
     with Client(address) as client:
         return list(client.scheduler_info()["workers"])
+
+
+def test_a_batch_checks_a_plans_geofence_as_assess_does(tmp_path):
+    plan = json.loads(MISSIONS[0].read_text())
+    home = plan["mission"]["plannedHomePosition"]
+    plan["geoFence"]["circles"] = [
+        {"circle": {"center": home[:2], "radius": 3.0}, "inclusion": False, "version": 1}
+    ]  # an exclusion zone where it takes off
+    path = tmp_path / "fenced.plan"
+    path.write_text(json.dumps(plan))
+    outcome = assess_text(path.name, path.read_text(), load_map("default"), AssessmentConfig(),
+                          DEFAULT_CRUISE_SPEED_M_S)  # fmt: skip
+    expected = assess_json(str(path), tmp_path)
+    assert outcome.assessment is not None and outcome.error is None
+    document = outcome.assessment.to_dict()
+    assert document["verdict"] == expected["verdict"] == "reject"
+    assert document["reason"] == expected["reason"]
+    assert document["reason"].startswith("reach set leaves the geofence: ")
+    assert document["fence_breaches"] == expected["fence_breaches"]
