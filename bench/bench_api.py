@@ -7,8 +7,10 @@ events, then drives three routes at 1 and 32 concurrent keep-alive clients (``wr
 on PATH, else asyncio + httpx: ``bench/loadgen.py``): ``/healthz`` (the baseline), a stored
 assessment (``GET /api/v1/assessments/{id}``, its whole result document) and a list query
 (``GET /api/v1/events?vehicle_id=..&limit=50``).  Each cell is bounded by a request count and
-a time limit, and reports the server process's CPU time per request (all its threads): on a
-shared machine the latencies are the machine's, the CPU per request is the API's.
+a time limit, after a warm-up of ``--warmup`` seconds at the same concurrency that is not
+counted (the connections opened, the route's statements compiled and cached: a short cell's
+p99 was otherwise its start), and reports the server process's CPU time per request (all its
+threads): on a shared machine the latencies are the machine's, the CPU per request is the API's.
 
 ``--response N`` then measures what API load does to the hazard response: the simulator, the
 ground service and the API in this process (as ``serve`` runs them), ``N`` wind onsets to a
@@ -16,13 +18,14 @@ verified gain set (``bench_response.trial``) without load and again while the sa
 generator drives the API with 32 clients; both medians and their ratio, in the same run.
 Prints tables and writes ``bench/results/api.json``.  Run from the project root:
 
-    python bench/bench_api.py [--requests 2000] [--seconds 20] [--missions a.plan ...]
-                              [--response 10]
+    python bench/bench_api.py [--requests 2000] [--seconds 20] [--warmup 2]
+                              [--missions a.plan ...] [--response 10]
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import platform
@@ -36,7 +39,7 @@ from pathlib import Path
 import httpx
 import psutil
 from bench_response import HOME, MISSION, SERVICE_SYSID, trial  # scripts run from bench/
-from loadgen import GENERATOR, background_load, drive
+from loadgen import GENERATOR, background_load, drive, warm_up
 from timing import stats
 
 from prreach_gcs.api import create_app
@@ -126,6 +129,7 @@ def response_under_load(trials: int, clients: int) -> dict:
         ).start()  # fmt: skip
         api = ApiServer(create_app(store=store, fleet=GroundFleet(service)), "127.0.0.1", 0)
         api.start()
+        gc.freeze()  # as ``prreach-gcs serve`` does once started
         link = MavlinkEndpoint(
             sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]), sysid=250, compid=190
         )
@@ -180,6 +184,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--requests", type=int, default=2000, help="per cell (route x clients)")
     parser.add_argument("--seconds", type=float, default=20.0, help="time limit per cell")
+    parser.add_argument("--warmup", type=float, default=2.0, help="uncounted seconds per cell")
     parser.add_argument("--missions", nargs="*", type=Path, default=MISSIONS)
     parser.add_argument("--mission-timeout", type=float, default=600.0)
     parser.add_argument("--response", type=int, default=0, metavar="N",
@@ -209,14 +214,16 @@ def main() -> int:
                 "list query": f"{base}/api/v1/events?vehicle_id={vehicle.id}&limit=50",
             }
             served = psutil.Process(server.pid)
+
+            def cell(url: str, clients: int) -> dict:
+                warm_up(url, regulator, clients, args.warmup)  # not in the row, CPU included
+                return with_server_cpu(served, lambda: drive(
+                    url, regulator, clients, args.requests, args.seconds))  # fmt: skip
+
             load = {
-                route: [
-                    with_server_cpu(served, lambda url=url, clients=clients: drive(
-                        url, regulator, clients, args.requests, args.seconds))
-                    for clients in CONCURRENCY
-                ]
+                route: [cell(url, clients) for clients in CONCURRENCY]
                 for route, url in routes.items()
-            }  # fmt: skip
+            }
         finally:
             server.terminate()
             server.wait(30)
@@ -231,6 +238,7 @@ def main() -> int:
         "machine": platform.platform(),
         "load_average_at_end": os.getloadavg(),
         "seeded_events": SEEDED_EVENTS,
+        "warmup_s_per_cell": args.warmup,
         "load": load,
         "missions": missions,
         "response_under_load": response,

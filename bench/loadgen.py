@@ -26,7 +26,7 @@ from urllib.parse import urlsplit
 import httpx
 import numpy as np
 
-__all__ = ["GENERATOR", "background_load", "drive"]
+__all__ = ["GENERATOR", "background_load", "drive", "warm_up"]
 
 WRK = shutil.which("wrk")
 GENERATOR = "wrk" if WRK else "python (asyncio + httpx)"
@@ -156,12 +156,24 @@ async def _drive_python(
     }
 
 
+def warm_up(url: str, token: str | None, clients: int, seconds: float) -> None:
+    """``seconds`` of the load :func:`drive` would make, not measured: connections opened, the
+    route's statements compiled and its caches filled."""
+    _loopback([url])
+    headers = {} if token is None else {"Authorization": f"Bearer {token}"}
+    httpx.get(url, headers=headers, timeout=30)  # the route answers
+    if seconds > 0:
+        _drive(url, token, clients, 10**9, seconds)
+
+
 def drive(url: str, token: str | None, clients: int, requests: int, seconds: float) -> dict:
     """About ``requests`` GETs of ``url`` by ``clients`` concurrent keep-alive clients (or
     until ``seconds`` have passed), after one warm-up request: latencies and throughput."""
-    _loopback([url])
-    headers = {} if token is None else {"Authorization": f"Bearer {token}"}
-    httpx.get(url, headers=headers, timeout=30)  # warm the route
+    warm_up(url, token, clients, 0.0)
+    return _drive(url, token, clients, requests, seconds)
+
+
+def _drive(url: str, token: str | None, clients: int, requests: int, seconds: float) -> dict:
     if WRK:
         return _drive_wrk(url, token, clients, requests, seconds)
     return asyncio.run(_drive_python(url, token, clients, requests, seconds))

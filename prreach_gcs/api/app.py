@@ -22,6 +22,7 @@ from prreach_gcs.api.problems import PROBLEM_JSON, install_problem_handlers
 from prreach_gcs.api.routes import api_router, health
 from prreach_gcs.api.schemas import API_PREFIX, ProblemDetails
 from prreach_gcs.api.settings import ApiSettings
+from prreach_gcs.api.views import DetailCache
 from prreach_gcs.api.web import mount_dashboard
 from prreach_gcs.service.batches import Batches
 from prreach_gcs.service.fleet import Fleet
@@ -61,6 +62,7 @@ def create_app(
     )
     app.state.settings, app.state.store = settings, store
     app.state.fleet, app.state.queue, app.state.batches = fleet, queue, batches
+    app.state.detail_cache = DetailCache()
     install_problem_handlers(app)
     app.include_router(health.router)
     app.include_router(api_router, prefix=API_PREFIX, responses=ERROR_RESPONSES)

@@ -16,6 +16,7 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from prreach_gcs.api.problems import ProblemError
 from prreach_gcs.api.settings import ApiSettings
+from prreach_gcs.api.views import DetailCache
 from prreach_gcs.service.batches import Batches
 from prreach_gcs.service.fleet import Fleet
 from prreach_gcs.service.jobs import AssessmentQueue
@@ -29,6 +30,7 @@ __all__ = [
     "Batches",
     "BatchesDep",
     "Caller",
+    "DetailCacheDep",
     "FleetDep",
     "OperatorCaller",
     "QueueDep",
@@ -46,6 +48,10 @@ async def get_store(request: Request) -> Store:
 
 async def get_settings(request: Request) -> ApiSettings:
     return request.app.state.settings
+
+
+async def get_detail_cache(request: Request) -> DetailCache:
+    return request.app.state.detail_cache
 
 
 async def get_fleet(request: Request) -> Fleet | None:
@@ -68,6 +74,7 @@ async def get_batches(request: Request) -> Batches:
 
 StoreDep = Annotated[Store, Depends(get_store)]
 SettingsDep = Annotated[ApiSettings, Depends(get_settings)]
+DetailCacheDep = Annotated[DetailCache, Depends(get_detail_cache)]
 FleetDep = Annotated[Fleet | None, Depends(get_fleet)]
 QueueDep = Annotated[AssessmentQueue, Depends(get_queue)]
 BatchesDep = Annotated[Batches, Depends(get_batches)]
@@ -120,7 +127,7 @@ Reader = Annotated[Caller, Depends(current_caller)]
 def _require(*roles: Role) -> Callable[[Caller], Caller]:
     allowed = ", ".join(role.value for role in roles)
 
-    def check(caller: Reader) -> Caller:
+    async def check(caller: Reader) -> Caller:  # async: no worker thread for a comparison
         if caller.role not in roles:
             raise ProblemError(
                 403, f"a {caller.role.value} token may not do this (needs {allowed})"

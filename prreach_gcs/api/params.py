@@ -34,7 +34,7 @@ Item = TypeVar("Item")
 Row = TypeVar("Row", bound=Base)
 
 
-def window(
+async def window(  # async: no worker thread for parsing parameters
     settings: SettingsDep,
     limit: Annotated[
         int | None, Query(ge=1, le=MAX_PAGE_LIMIT, description="page size (default 50)")

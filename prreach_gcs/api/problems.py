@@ -1,9 +1,9 @@
 """RFC 9457 problem details: every error the API answers is ``application/problem+json``.
 
 Handlers turn FastAPI's validation errors, Starlette's HTTP errors, the store's
-:class:`NotFoundError`, the service's errors (bad input 422, not found 404, conflict 409) and
-anything unexpected into problem documents; an unexpected error
-answers a bare 500 problem (the traceback goes to the log, never to the client).
+:class:`NotFoundError`, the service's errors (bad input 422, not found 404, conflict 409,
+busy 503 with ``Retry-After``) and anything unexpected into problem documents; an unexpected
+error answers a bare 500 problem (the traceback goes to the log, never to the client).
 """
 
 from __future__ import annotations
@@ -31,8 +31,11 @@ SERVICE_STATUS: tuple[tuple[type[ServiceError], int], ...] = (
     (errors.BadInputError, 422),
     (errors.NotFoundError, 404),
     (errors.ConflictError, 409),
+    (errors.BusyError, 503),
     (ServiceError, 500),
 )
+# A full worker queue drains in seconds (an assessment takes a few): when to ask again.
+RETRY_AFTER_S = 5
 
 
 class ProblemError(Exception):
@@ -105,7 +108,8 @@ def install_problem_handlers(app: FastAPI) -> None:
 
     async def on_service(request: Request, error: ServiceError) -> JSONResponse:
         status = next(code for kind, code in SERVICE_STATUS if isinstance(error, kind))
-        return problem_response(status, str(error), instance=request.url.path)
+        headers = {"Retry-After": str(RETRY_AFTER_S)} if status == 503 else None
+        return problem_response(status, str(error), instance=request.url.path, headers=headers)
 
     async def on_unexpected(request: Request, error: Exception) -> JSONResponse:
         log.error("unexpected error on %s %s", request.method, request.url.path, exc_info=error)

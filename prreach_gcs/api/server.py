@@ -29,8 +29,11 @@ DEFAULT_HTTP = "127.0.0.1:8000"
 # The API loop's worker threads (sync routes, to_thread calls); anyio's default is 40.  Their
 # work is short database reads under one GIL on a few cores: past a handful of threads, 32
 # concurrent requests only thrash the GIL and overflow the connection pool (5 + 10), each
-# overflow a new connection; the rest wait on the loop, where waiting costs nothing.
-WORKER_THREADS = 4
+# overflow a new connection; the rest wait on the loop, where waiting costs nothing.  Two, not
+# four: each runnable API thread is one more waiter for the GIL that a link thread of a hazard
+# response must win ~100 times per upload (wind response under 32 API clients, median over
+# without: 1.7-1.8 with four threads, 1.3-1.5 with one or two; reads per second unchanged).
+WORKER_THREADS = 2
 
 
 def parse_address(text: str) -> tuple[str, int]:

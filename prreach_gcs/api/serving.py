@@ -9,6 +9,7 @@ API layer stands beside the batch layer, not on it.
 from __future__ import annotations
 
 import functools
+import gc
 import os
 import queue
 import signal
@@ -94,6 +95,10 @@ def run_serve(
             print(f"REST API on {http.url}/api/v1 (docs {http.url}/api/v1/docs)", flush=True)
             if dashboard_ready(WEB_DIR):
                 print(f"dashboard on {http.url}/", flush=True)
+        # Everything made at start (modules, maps, the app) never becomes garbage: out of the
+        # collector's sight, a full collection scans only what requests and responses made,
+        # instead of pausing every thread (links, responses, the API) for a tenth of a second.
+        gc.freeze()
         _print_events(process.events, stop, options.duration_s)
     finally:
         if http is not None:

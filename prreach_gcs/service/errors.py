@@ -5,7 +5,7 @@ Each also subclasses the builtin it refines, so ``except ValueError`` keeps work
 
 from __future__ import annotations
 
-__all__ = ["BadInputError", "ConflictError", "NotFoundError", "ServiceError"]
+__all__ = ["BadInputError", "BusyError", "ConflictError", "NotFoundError", "ServiceError"]
 
 
 class ServiceError(Exception):
@@ -22,3 +22,8 @@ class NotFoundError(ServiceError, LookupError):
 
 class ConflictError(ServiceError, RuntimeError):
     """A request the current state forbids, such as re-assessing mid-assessment (HTTP 409)."""
+
+
+class BusyError(ServiceError, RuntimeError):
+    """No room for the work now (a full worker queue, a stopping service): nothing was
+    started or stored; the caller may try again later (HTTP 503 with ``Retry-After``)."""

@@ -3,6 +3,8 @@
 :meth:`AssessmentQueue.submit` parses the mission and the options in the caller's thread (a
 bad file is refused before anything is stored), stores the mission and a *queued* assessment,
 and hands the solve to a process pool: solves never hold the GIL of the link and HTTP threads.
+The solve is handed to the pool first: a full worker queue refuses the submission
+(:class:`~prreach_gcs.service.workers.QueueFullError`, the API's 503) with nothing stored.
 A dispatcher thread per worker marks the assessment running, waits for the process and stores
 the result (figures, gain sets, GeoJSON and plot) or the error.
 """
@@ -29,10 +31,11 @@ from prreach_gcs.mission import (
     parse_wpl,
 )
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
-from prreach_gcs.service.errors import BadInputError
+from prreach_gcs.service.errors import BadInputError, BusyError
 from prreach_gcs.service.fence_check import plan_fence
 from prreach_gcs.service.geometry import Artifacts, PngRenderer, assessment_artifacts
 from prreach_gcs.service.records import complete_submission
+from prreach_gcs.service.workers import DEFAULT_MAX_QUEUED, Priority, WorkPool
 from prreach_gcs.store import Assessment, AssessmentStatus, Store
 from prreach_gcs.store.submissions import queue_assessment, set_assessment_status
 
@@ -185,8 +188,9 @@ def run_assessment(
 
 
 class AssessmentQueue:
-    """Runs submissions on ``workers`` processes; :meth:`close` fails what never ran.
-    ``render_png`` draws each assessment's plot (none stored without it)."""
+    """Runs submissions on ``pool`` (else ``workers`` processes of its own, at most
+    ``max_queued`` waiting); :meth:`close` fails what never ran.  ``render_png`` draws each
+    assessment's plot (none stored without it)."""
 
     def __init__(
         self,
@@ -196,52 +200,75 @@ class AssessmentQueue:
         workers: int = 1,
         pool: Executor | None = None,
         worker: str | None = None,
+        max_queued: int = DEFAULT_MAX_QUEUED,
     ) -> None:
         self.store, self.render_png = store, render_png
         self.worker = worker  # this replica, as the submissions it runs name it
-        # spawn, not fork: the service process has link and HTTP threads a fork would copy
-        # mid-flight.
-        context = multiprocessing.get_context("spawn")
-        self._owns_pool = pool is None
-        self._pool = pool or ProcessPoolExecutor(workers, mp_context=context)
+        self._own_pool: WorkPool | None = None
+        if pool is None:
+            self._own_pool = _process_pool(workers, max_queued)
+            pool = self._own_pool.executor(Priority.ASSESSMENT)
+        self._pool = pool
         self._dispatch = ThreadPoolExecutor(workers, thread_name_prefix="assess")
         self._pending: set[int] = set()
         self._closed = False
         self._lock = threading.Lock()  # the store writes of results, and closing
 
     def submit(self, request: AssessmentRequest, *, operator: str | None) -> Assessment:
-        """Store ``request``'s mission and a queued assessment, and queue the solve."""
+        """Queue the solve of ``request``, then store its mission and a queued assessment.
+
+        A full (or closed) worker queue raises its
+        :class:`~prreach_gcs.service.errors.BusyError` before anything is stored."""
         parse_request(request)
-        mission = self.store.add_mission(
-            request.content, file_format=request.file_format, name=request.name
-        )
-        record = queue_assessment(
-            self.store,
-            mission.id,
-            threshold=request.config.threshold,
-            operator=operator,
-            worker=self.worker,
-            options=request_options(request),
-        )
-        self.resume(record.id, request)
+        solve = self._solve(request)
+        try:
+            mission = self.store.add_mission(
+                request.content, file_format=request.file_format, name=request.name
+            )
+            record = queue_assessment(
+                self.store,
+                mission.id,
+                threshold=request.config.threshold,
+                operator=operator,
+                worker=self.worker,
+                options=request_options(request),
+            )
+        except BaseException:
+            solve.cancel()  # not stored: nobody would hear of its result
+            raise
+        self._follow(record.id, solve)
         return record
 
     def resume(self, assessment_id: int, request: AssessmentRequest) -> None:
-        """Queue the solve of stored submission ``assessment_id`` (new, or taken over)."""
+        """Queue the solve of stored submission ``assessment_id`` (taken over from a dead
+        replica); a full or closed worker queue fails it (it is stored already: its owner
+        hears)."""
+        try:
+            solve = self._solve(request)
+        except BusyError as error:
+            self._write(set_assessment_status, assessment_id, AssessmentStatus.FAILED,
+                        error=str(error))  # fmt: skip
+            return
+        self._follow(assessment_id, solve)
+
+    def _solve(self, request: AssessmentRequest) -> Future[tuple[MissionAssessment, Artifacts]]:
+        return self._pool.submit(run_assessment, request, self.render_png)
+
+    def _follow(
+        self, assessment_id: int, solve: Future[tuple[MissionAssessment, Artifacts]]
+    ) -> None:
         with self._lock:
             self._pending.add(assessment_id)
-        self._dispatch.submit(self._run, assessment_id, request)
+        self._dispatch.submit(self._run, assessment_id, solve)
 
     def run(self, fn: Callable[..., T], *args: Any) -> Future[T]:
         """``fn(*args)`` in the worker pool (``fn`` must pickle: a module-level function)."""
         return self._pool.submit(fn, *args)
 
-    def _run(self, assessment_id: int, request: AssessmentRequest) -> None:
+    def _run(self, assessment_id: int, solve: Future[tuple[MissionAssessment, Artifacts]]) -> None:
         self._write(set_assessment_status, assessment_id, AssessmentStatus.RUNNING)
         try:
-            assessment, artifacts = self._pool.submit(
-                run_assessment, request, self.render_png
-            ).result()
+            assessment, artifacts = solve.result()
         except Exception as error:  # any failure is the submission's outcome, not a crash
             log.warning("assessment %d failed: %s", assessment_id, error)
             self._write(set_assessment_status, assessment_id, AssessmentStatus.FAILED,
@@ -274,8 +301,25 @@ class AssessmentQueue:
                     error="the service stopped before this assessment finished; submit it again",
                 )
         self._dispatch.shutdown(wait=False, cancel_futures=True)
-        if self._owns_pool:
-            self._pool.shutdown(wait=False, cancel_futures=True)
+        if self._own_pool is not None:
+            self._own_pool.close()
+
+
+def _process_pool(workers: int, max_queued: int) -> WorkPool:
+    """A bounded pool of ``workers`` spawned processes: spawn, not fork, since the service
+    process has link and HTTP threads a fork would copy mid-flight."""
+    context = multiprocessing.get_context("spawn")
+
+    def stop(executor: Executor) -> None:
+        executor.shutdown(wait=False, cancel_futures=True)
+
+    return WorkPool(
+        lambda: ProcessPoolExecutor(workers, mp_context=context),
+        workers,
+        max_queued=max_queued,
+        reserved=0,  # no hazard responses here: every worker runs submissions
+        stop=stop,
+    )
 
 
 def _describe(error: BaseException) -> str:

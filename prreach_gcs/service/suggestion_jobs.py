@@ -7,6 +7,9 @@ process; the chosen variant is then assessed in full like a submission and store
 assessment (with its map and plot), so the dashboard shows its report like any other.  The
 job itself (status, figures, the ``.plan``) lives in this process only: after a restart the
 operator asks again.  One job per assessment at a time; asking again replaces a finished one.
+Bounded: at most ``max_active`` searches queued or running (and the worker queue must take
+the search) or :class:`~prreach_gcs.service.errors.BusyError` (the API's 503), with nothing
+kept; past ``max_kept`` jobs the oldest finished ones are forgotten.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ from __future__ import annotations
 import json
 import logging
 import threading
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -22,7 +25,7 @@ from prreach_gcs.domain import Verdict
 from prreach_gcs.mission import format_plan
 from prreach_gcs.planning import SuggestSettings
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment
-from prreach_gcs.service.errors import ConflictError
+from prreach_gcs.service.errors import BusyError, ConflictError
 from prreach_gcs.service.geometry import Artifacts, PngRenderer
 from prreach_gcs.service.jobs import (
     API_MAPS,
@@ -42,6 +45,9 @@ __all__ = ["SuggestionJob", "SuggestionJobs", "run_suggestion"]
 
 log = logging.getLogger(__name__)
 
+MAX_ACTIVE = 4  # searches queued or running: each takes a worker for tens of seconds
+MAX_KEPT = 256  # jobs remembered, finished ones included
+
 
 @dataclass
 class SuggestionJob:
@@ -52,6 +58,10 @@ class SuggestionJob:
     status: str = "queued"
     error: str | None = None
     result: dict[str, Any] | None = None
+
+    @property
+    def active(self) -> bool:
+        return self.status in ("queued", "running")
 
 
 @dataclass(frozen=True)
@@ -97,9 +107,17 @@ def _with_lists_of(request: AssessmentRequest, plan: str) -> str:
 class SuggestionJobs:
     """The suggestions of one API process, run on ``queue``'s worker pool."""
 
-    def __init__(self, store: Store, queue: AssessmentQueue) -> None:
+    def __init__(
+        self,
+        store: Store,
+        queue: AssessmentQueue,
+        *,
+        max_active: int = MAX_ACTIVE,
+        max_kept: int = MAX_KEPT,
+    ) -> None:
         self.store, self.queue = store, queue
-        self._jobs: dict[int, SuggestionJob] = {}
+        self.max_active, self.max_kept = max_active, max_kept
+        self._jobs: dict[int, SuggestionJob] = {}  # in submission order
         self._lock = threading.Lock()
         self._dispatch = ThreadPoolExecutor(1, thread_name_prefix="suggest")
 
@@ -112,8 +130,9 @@ class SuggestionJobs:
         stored as ``operator``'s.
 
         Raises :class:`SubmissionError` when the assessment is on a map the API does not
-        serve (or the corridor is bad) and :class:`ConflictError` when it is not done or a
-        search of it is already under way."""
+        serve (or the corridor is bad), :class:`ConflictError` when it is not done or a
+        search of it is already under way, and :class:`BusyError` when ``max_active``
+        searches are under way or the worker queue is full."""
         request = self._request(assessment_id)
         try:  # a bad corridor fails here, not in the worker
             SuggestSettings(corridor_m=corridor_m)
@@ -121,11 +140,26 @@ class SuggestionJobs:
             raise SubmissionError(str(error)) from error
         with self._lock:
             running = self._jobs.get(assessment_id)
-            if running is not None and running.status in ("queued", "running"):
+            if running is not None and running.active:
                 raise ConflictError(f"a suggestion for assessment {assessment_id} is under way")
-            job = self._jobs[assessment_id] = SuggestionJob(assessment_id, corridor_m)
-        self._dispatch.submit(self._run, job, request, operator)
+            if sum(job.active for job in self._jobs.values()) >= self.max_active:
+                raise BusyError(
+                    f"{self.max_active} route suggestions are under way; try again later"
+                )
+            search = self.queue.run(run_suggestion, request, corridor_m, self.queue.render_png)
+            job = SuggestionJob(assessment_id, corridor_m)
+            self._jobs.pop(assessment_id, None)  # the replaced one: this is the newest
+            self._jobs[assessment_id] = job
+            self._forget_oldest()
+        self._dispatch.submit(self._run, job, request, search, operator)
         return job
+
+    def _forget_oldest(self) -> None:
+        """Keep ``max_kept`` jobs: the oldest finished go (active ones are at most
+        ``max_active``)."""
+        finished = [key for key, job in self._jobs.items() if not job.active]
+        for key in finished[: max(0, len(self._jobs) - self.max_kept)]:
+            del self._jobs[key]
 
     def _request(self, assessment_id: int) -> AssessmentRequest:
         record = self.store.assessment(assessment_id)
@@ -146,12 +180,16 @@ class SuggestionJobs:
         name = mission.name or f"mission {mission.id}"
         return AssessmentRequest(mission.content, mission.format, name, map_name, config)
 
-    def _run(self, job: SuggestionJob, request: AssessmentRequest, operator: str | None) -> None:
+    def _run(
+        self,
+        job: SuggestionJob,
+        request: AssessmentRequest,
+        search: Future[SuggestionOutcome],
+        operator: str | None,
+    ) -> None:
         job.status = "running"
         try:
-            outcome = self.queue.run(run_suggestion, request, job.corridor_m,
-                                     self.queue.render_png).result()  # fmt: skip
-            job.result = self._store(job, request, outcome, operator)
+            job.result = self._store(job, request, search.result(), operator)
         except Exception as error:  # any failure is the job's outcome, not a crash
             log.warning("suggestion for assessment %d failed: %s", job.assessment_id, error)
             job.error = str(error) or type(error).__name__

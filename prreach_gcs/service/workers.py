@@ -49,7 +49,7 @@ from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.mission import Mission
 from prreach_gcs.service.assessment import AssessmentConfig, MissionAssessment, assess_mission
 from prreach_gcs.service.contingencies import planner_contingencies
-from prreach_gcs.service.errors import ConflictError
+from prreach_gcs.service.errors import BusyError
 from prreach_gcs.service.online import OnlinePlanner, install_solver, worker_solver
 from prreach_gcs.service.rest_of_flight import RiskReport, VehicleState, rest_of_flight
 
@@ -82,11 +82,11 @@ class Priority(IntEnum):
     ASSESSMENT = 2  # a mission assessment (a vehicle's, or one submitted to the API)
 
 
-class QueueFullError(ConflictError):
+class QueueFullError(BusyError):
     """The pool's queue is full: the job was refused, not queued."""
 
 
-class PoolClosedError(RuntimeError):
+class PoolClosedError(BusyError):
     """The pool was closed (the service is stopping) before the job ran or finished."""
 
 

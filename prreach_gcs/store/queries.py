@@ -33,6 +33,7 @@ from prreach_gcs.store.models import (
     AssessmentRisk,
     AssessmentStatus,
     Base,
+    BatchItem,
     Event,
     EventKind,
     Flight,
@@ -45,12 +46,15 @@ from prreach_gcs.store.store import NotFoundError, Store
 from prreach_gcs.store.submissions import AssessmentArtifacts
 
 __all__ = [
+    "AssessmentLive",
     "AssessmentRecord",
     "Page",
     "Scope",
     "VehicleExtras",
     "Window",
+    "assessment_live",
     "assessment_record",
+    "batch_counts",
     "find",
     "latest_event_id",
     "list_page",
@@ -186,6 +190,52 @@ _GAIN_SETS = (
 )
 
 
+@dataclass(frozen=True)
+class AssessmentLive:
+    """What of an assessment's detail may change once it is done: its gain sets (verified,
+    uploaded, ...) and whether its artifacts are stored; with its status and creation time,
+    which say whether the rest, immutable once done, is the one read before."""
+
+    status: AssessmentStatus
+    created_at: datetime
+    gain_sets: list[sa.Row[Any]]
+    artifacts_ready: bool
+
+    @classmethod
+    def of(cls, record: AssessmentRecord) -> AssessmentLive:
+        assessment = record.assessment
+        return cls(assessment.status, assessment.created_at, record.gain_sets,
+                   record.artifacts_ready)  # fmt: skip
+
+
+_LIVE = (
+    select(
+        Assessment.status.label("assessment_status"),
+        Assessment.created_at.label("assessment_created_at"),
+        _DETAIL.selected_columns.artifacts_ready,
+        *_GAIN_SETS.selected_columns,
+    )
+    .select_from(sa.outerjoin(Assessment, GainSet, GainSet.assessment_id == Assessment.id))
+    .where(Assessment.id == _ASSESSMENT_ID)
+    .order_by(GainSet.id)
+)
+
+
+def assessment_live(store: Store, assessment_id: int, scope: Scope) -> AssessmentLive:
+    """The :class:`AssessmentLive` of assessment ``assessment_id`` if ``scope`` may see it
+    (else :class:`NotFoundError`), in one statement."""
+    with store.reading() as connection:
+        rows = list(
+            connection.execute(scoped(_LIVE, Assessment, scope), {"assessment_id": assessment_id})
+        )
+    if not rows:
+        raise _not_found(Assessment, assessment_id)
+    first = rows[0]
+    gain_sets = [row for row in rows if row.id is not None]  # none: one row of NULLs
+    return AssessmentLive(first.assessment_status, first.assessment_created_at, gain_sets,
+                          bool(first.artifacts_ready))  # fmt: skip
+
+
 def assessment_record(store: Store, assessment_id: int, scope: Scope) -> AssessmentRecord:
     """Assessment ``assessment_id`` if ``scope`` may see it (else :class:`NotFoundError`):
     three Core statements in one read transaction."""
@@ -197,6 +247,13 @@ def assessment_record(store: Store, assessment_id: int, scope: Scope) -> Assessm
         risks = list(connection.execute(_RISKS, bound))
         gain_sets = list(connection.execute(_GAIN_SETS, bound))
     return AssessmentRecord(row, risks, gain_sets, bool(row.artifacts_ready), row.result_json)
+
+
+# What no list view shows, left out of its rows: documents and matrices are the bulk of a row.
+_LIST_LEFT_OUT: dict[type[Base], tuple[str, ...]] = {
+    Assessment: ("result", "options"),
+    GainSet: ("matrix",),
+}
 
 
 def list_page(
@@ -213,9 +270,14 @@ def list_page(
     status: AssessmentStatus | None = None,
     kinds: Sequence[EventKind] | None = None,
 ) -> Page[Row]:
-    """One page of ``model``'s rows that ``scope`` may see, with the filters that apply to it."""
+    """One page of ``model``'s rows that ``scope`` may see, with the filters that apply to it.
+
+    The rows are Core rows of ``model``'s table (a fifth of the cost of ORM objects), read by
+    the same attribute names; they have no relationships, and no columns of
+    ``_LIST_LEFT_OUT``."""
     table_id = _id(model)
-    query = scoped(select(model), model, scope).order_by(table_id.desc())
+    columns = _columns(model, *_LIST_LEFT_OUT.get(model, ()))
+    query = scoped(select(*columns), model, scope).order_by(table_id.desc())
     query = query.limit(window.limit + 1)
     if window.before_id is not None:
         query = query.where(table_id < window.before_id)
@@ -231,11 +293,25 @@ def list_page(
         query = query.where(Assessment.status == status)
     if kinds:
         query = query.where(Event.kind.in_(list(kinds)))
-    with store.read() as session:
-        rows = list(session.scalars(query))
+    with store.reading() as connection:
+        rows = cast(list[Row], list(connection.execute(query)))
     more = len(rows) > window.limit
     rows = rows[: window.limit]
     return Page(rows, cast(Any, rows[-1]).id if more else None)
+
+
+def batch_counts(store: Store, batch_ids: Sequence[int]) -> dict[int, dict[str, int]]:
+    """Each batch's item count per status (every status, zeros too), in one query."""
+    counts = {i: dict.fromkeys((s.value for s in AssessmentStatus), 0) for i in batch_ids}
+    query = (
+        select(BatchItem.batch_id, BatchItem.status, func.count())
+        .where(BatchItem.batch_id.in_(list(batch_ids)))
+        .group_by(BatchItem.batch_id, BatchItem.status)
+    )
+    with store.reading() as connection:
+        for batch_id, status, count in connection.execute(query):
+            counts[batch_id][status.value] = count
+    return counts
 
 
 def _filters(

@@ -6,8 +6,14 @@ import pytest
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
-from prreach_gcs.api.problems import PROBLEM_JSON, install_problem_handlers
-from prreach_gcs.service.errors import BadInputError, ConflictError, NotFoundError, ServiceError
+from prreach_gcs.api.problems import PROBLEM_JSON, RETRY_AFTER_S, install_problem_handlers
+from prreach_gcs.service.errors import (
+    BadInputError,
+    BusyError,
+    ConflictError,
+    NotFoundError,
+    ServiceError,
+)
 
 
 @pytest.mark.parametrize(
@@ -16,6 +22,7 @@ from prreach_gcs.service.errors import BadInputError, ConflictError, NotFoundErr
         (BadInputError("threshold must be in (0, 1)"), 422),
         (NotFoundError("no mission 7"), 404),
         (ConflictError("vehicle 3 is being assessed"), 409),
+        (BusyError("the worker queue is full"), 503),
         (ServiceError("the worker pool is gone"), 500),
         (RuntimeError("boom: /secret/path"), 500),
     ],
@@ -34,6 +41,7 @@ def test_errors_answer_as_problems(error, status):
     assert response.headers["content-type"] == PROBLEM_JSON
     problem = response.json()
     assert problem["status"] == status
+    assert response.headers.get("retry-after") == (str(RETRY_AFTER_S) if status == 503 else None)
     if isinstance(error, ServiceError) and status != 500:
         assert problem["detail"] == str(error)
     else:

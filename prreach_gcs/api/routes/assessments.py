@@ -13,7 +13,14 @@ from typing import Annotated, Literal
 import anyio
 from fastapi import APIRouter, Query, Request, Response
 
-from prreach_gcs.api.deps import Caller, OperatorCaller, QueueDep, Reader, StoreDep
+from prreach_gcs.api.deps import (
+    Caller,
+    DetailCacheDep,
+    OperatorCaller,
+    QueueDep,
+    Reader,
+    StoreDep,
+)
 from prreach_gcs.api.params import IdFilter, RecordId, WindowDep, listed
 from prreach_gcs.api.problems import ProblemError
 from prreach_gcs.api.schemas import (
@@ -23,7 +30,11 @@ from prreach_gcs.api.schemas import (
     AssessmentSummary,
     Page,
 )
-from prreach_gcs.api.views import assessment_detail_json, assessment_summary
+from prreach_gcs.api.views import (
+    assessment_detail_json,
+    assessment_detail_parts,
+    assessment_summary,
+)
 from prreach_gcs.domain import HazardModelName
 from prreach_gcs.service.jobs import (
     AssessmentQueue,
@@ -32,7 +43,7 @@ from prreach_gcs.service.jobs import (
     make_request,
 )
 from prreach_gcs.store import Assessment, AssessmentStatus, Store, Verdict
-from prreach_gcs.store.queries import assessment_record, find
+from prreach_gcs.store.queries import AssessmentLive, assessment_live, assessment_record, find
 from prreach_gcs.store.submissions import AssessmentArtifacts, artifacts
 
 router = APIRouter(prefix="/assessments", tags=["assessments"])
@@ -75,7 +86,7 @@ def list_assessments(
     responses={
         413: {"description": "body over the limit"},
         415: {"description": "neither application/json nor text/plain"},
-        503: {"description": "no assessment worker"},
+        503: {"description": "no assessment worker, or its queue is full (see Retry-After)"},
     },
 )
 async def submit_assessment(
@@ -157,10 +168,18 @@ def _bad_mission(error: SubmissionError) -> ProblemError:
     summary="An assessment: status, verdict, risks, gain sets",
     response_model=AssessmentDetail,
 )
-def get_assessment(assessment_id: RecordId, caller: Reader, store: StoreDep) -> Response:
-    # Served as bytes (the document as stored), not through the response model's validation.
-    record = assessment_record(store, assessment_id, caller.scope)
-    return Response(assessment_detail_json(record), media_type="application/json")
+def get_assessment(
+    assessment_id: RecordId, caller: Reader, store: StoreDep, cache: DetailCacheDep
+) -> Response:
+    # Served as bytes, not through the response model's validation: a done assessment's
+    # parts from the cache (one statement reads what may have changed), else from the store.
+    live = assessment_live(store, assessment_id, caller.scope)
+    parts = cache.get(live, assessment_id)
+    if parts is None:
+        record = assessment_record(store, assessment_id, caller.scope)
+        parts, live = assessment_detail_parts(record), AssessmentLive.of(record)
+        cache.put(record, parts)
+    return Response(assessment_detail_json(parts, live), media_type="application/json")
 
 
 def _artifacts(store: Store, assessment_id: RecordId, caller: Caller) -> AssessmentArtifacts:

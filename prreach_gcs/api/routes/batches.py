@@ -17,13 +17,13 @@ from fastapi import APIRouter, Query, Request, Response
 from pydantic import Field
 
 from prreach_gcs.api.deps import BatchesDep, OperatorCaller, Reader, StoreDep
-from prreach_gcs.api.params import RecordId, WindowDep, listed
+from prreach_gcs.api.params import RecordId, WindowDep, page_of
 from prreach_gcs.api.schemas import API_PREFIX, Page, Schema
 from prreach_gcs.mission import DEFAULT_CRUISE_SPEED_M_S
 from prreach_gcs.service.assessment import AssessmentConfig
 from prreach_gcs.service.batches import BatchRequest
 from prreach_gcs.store import AssessmentBatch, AssessmentStatus
-from prreach_gcs.store.queries import find
+from prreach_gcs.store.queries import batch_counts, find, list_page
 
 router = APIRouter(prefix="/assessment-batches", tags=["assessment batches"])
 
@@ -96,10 +96,11 @@ def list_batches(
     window: WindowDep,
     operator: Annotated[str | None, Query(description="submitted by this organisation")] = None,
 ) -> Page[BatchSummary]:
-    return listed(
-        store, AssessmentBatch, caller, window,
-        lambda batch: BatchSummary.model_validate(_fields(batch)), operator=operator,
-    )  # fmt: skip
+    page = list_page(store, AssessmentBatch, caller.scope, window, operator=operator)
+    counts = batch_counts(store, [batch.id for batch in page.items])
+    return page_of(
+        page, lambda batch: BatchSummary.model_validate(_fields(batch, counts[batch.id]))
+    )
 
 
 @router.post(
@@ -135,13 +136,13 @@ async def submit_batch(
 def get_batch(batch_id: RecordId, caller: Reader, store: StoreDep) -> BatchDetail:
     batch = find(store, AssessmentBatch, batch_id, caller.scope)
     items = [BatchItemPublic.model_validate(item) for item in batch.items]
-    return BatchDetail.model_validate({**_fields(batch), "items": items})
-
-
-def _fields(batch: AssessmentBatch) -> dict[str, object]:
     counts = dict.fromkeys((status.value for status in AssessmentStatus), 0)
     for item in batch.items:
         counts[item.status.value] += 1
+    return BatchDetail.model_validate({**_fields(batch, counts), "items": items})
+
+
+def _fields(batch: AssessmentBatch, counts: dict[str, int]) -> dict[str, object]:
     return {
         "id": batch.id,
         "status": batch.status.value,

@@ -93,7 +93,7 @@ def _status(assessment_id: int, job: SuggestionJob | None) -> SuggestionStatus:
     summary="Search a lower-risk route for the assessed mission (operators)",
     responses={
         409: {"description": "not assessed yet, or a search of it is under way"},
-        503: {"description": "no assessment worker"},
+        503: {"description": "no worker, or too many searches (see Retry-After)"},
     },
 )
 async def suggest(
