@@ -129,10 +129,13 @@ def measure(sims: list, operators: list, work_in: str, rounds: int, logs: Path) 
 
 
 def _row(samples: list[tuple[float, float, float]]) -> dict:
-    """Stats of the totals, and the medians and p95s of their parts: onset -> detection,
-    detection -> upload start (deadline, records), the upload."""
+    """Stats of the totals, and the medians and p95s of their parts: onset -> detection (the
+    gusts: under ``city`` a 10 m/s W20 on the ground is a Dryden box that crosses the 8 m/s
+    threshold only at some draws), the service's response (detection -> verified), and of that
+    detection -> upload start (deadline, records) and the upload."""
     total, detection, upload = (np.array(x) for x in zip(*samples, strict=True))
-    parts = {"detection": detection, "to_upload": total - detection - upload, "upload": upload}
+    parts = {"detection": detection, "response": total - detection,
+             "to_upload": total - detection - upload, "upload": upload}  # fmt: skip
     row = stats(list(total))
     for name, part in parts.items():
         row[f"{name}_median_ms"] = stats(list(part))["median_ms"]
@@ -181,11 +184,13 @@ def main() -> int:
         "median_ratio_three_vs_one": ratios,
     }
     print(f"{'work in':>10} {'hazards':>12} {'n':>4} {'median ms':>10} {'p95 ms':>8} {'max ms':>8}"
-          "  detect / to upload / upload, median and p95 ms")  # fmt: skip
+          "  detect / response (to upload / upload), median and p95 ms")  # fmt: skip
     for mode, rows in results.items():
         for name, row in rows.items():
-            parts = " / ".join(f"{row[f'{part}_median_ms']:.0f} {row[f'{part}_p95_ms']:.0f}"
-                               for part in ("detection", "to_upload", "upload"))  # fmt: skip
+            detect, response, to_upload, upload = (
+                f"{row[f'{part}_median_ms']:.0f} {row[f'{part}_p95_ms']:.0f}"
+                for part in ("detection", "response", "to_upload", "upload"))  # fmt: skip
+            parts = f"{detect} / {response} ({to_upload} / {upload})"
             print(f"{mode:>10} {name:>12} {row['n']:>4} {row['median_ms']:10.0f} "
                   f"{row['p95_ms']:8.0f} {row['max_ms']:8.0f}  {parts}")  # fmt: skip
         print(f"{mode:>10} median ratio, {VEHICLES} at once vs one: {ratios[mode]:.2f}")
