@@ -13,7 +13,8 @@ Causes and their evidence (DESIGN section 6):
   bad sample confirms it at once: two independent signals agreeing need no debouncing;
 * sensor: ``ESTIMATOR_STATUS`` GPS_GLITCH, ``SYS_STATUS`` GPS health cleared, or a
   ``GPS_RAW_INT`` fix below ``min_fix_type``; any debounced signal raises the cause;
-* wind: horizontal ``WIND_COV`` speed above ``wind_threshold_m_s``.
+* wind: horizontal ``WIND_COV`` speed above ``wind_threshold_m_s``; it clears only after
+  ``wind_clear_hold_s`` below it, so gusts dipping under the threshold do not flap it.
 
 Time comes from the samples' ``time_s`` or the injected monotonic clock.
 """
@@ -56,6 +57,10 @@ class HazardConfig:
     hold_s: float = 0.5
     clear_samples: int = 10
     wind_threshold_m_s: float = 8.0
+    # A wind clears only once it has stayed below the threshold this long: gusts (the city
+    # model's Dryden box is +-60 % of the reference wind) dip below it many times a minute, and
+    # each flap would be a new response and upload.
+    wind_clear_hold_s: float = 10.0
     min_fix_type: int = GPS_FIX_3D
     max_eph: int | None = None  # HDOP * 100 above which the fix counts as degraded
     motor_text_pattern: str = r"\b(motor|esc|rotor)s?\b"
@@ -64,8 +69,10 @@ class HazardConfig:
     def __post_init__(self) -> None:
         if self.samples < 1 or self.clear_samples < 1:
             raise BadInputError(f"samples and clear_samples must be >= 1, got {self}")
-        if not (self.hold_s > 0 and self.motor_text_window_s >= 0):
-            raise BadInputError(f"hold_s must be > 0 and motor_text_window_s >= 0, got {self}")
+        if not (self.hold_s > 0 and self.motor_text_window_s >= 0 and self.wind_clear_hold_s >= 0):
+            raise BadInputError(
+                f"hold_s must be > 0, motor_text_window_s and wind_clear_hold_s >= 0, got {self}"
+            )
         if not (math.isfinite(self.wind_threshold_m_s) and self.wind_threshold_m_s > 0):
             raise BadInputError(f"wind threshold must be positive, got {self.wind_threshold_m_s}")
 
@@ -82,13 +89,17 @@ class HazardChange:
 
 
 class Debouncer:
-    """``samples`` consecutive bad samples, or bad for ``hold_s``, assert; good ones clear."""
+    """``samples`` consecutive bad samples, or bad for ``hold_s``, assert; ``clear_samples``
+    consecutive good ones, good for at least ``clear_hold_s``, clear."""
 
-    def __init__(self, samples: int, hold_s: float, clear_samples: int) -> None:
+    def __init__(
+        self, samples: int, hold_s: float, clear_samples: int, clear_hold_s: float = 0.0
+    ) -> None:
         self.samples, self.hold_s, self.clear_samples = samples, hold_s, clear_samples
+        self.clear_hold_s = clear_hold_s
         self.asserted = False
         self._run = 0  # consecutive samples disagreeing with the asserted state
-        self._since_s: float | None = None  # when the current bad run started
+        self._since_s: float | None = None  # when the current disagreeing run started
 
     def update(self, bad: bool | None, now_s: float) -> bool | None:
         """Feed one sample (None: no information); returns the new state on a change."""
@@ -98,12 +109,13 @@ class Debouncer:
             self._run, self._since_s = 0, None
             return None
         self._run += 1
-        if bad and self._since_s is None:
+        if self._since_s is None:
             self._since_s = now_s
+        held_s = now_s - self._since_s
         if bad:
-            flips = self._run >= self.samples or now_s - self._since_s >= self.hold_s
+            flips = self._run >= self.samples or held_s >= self.hold_s
         else:
-            flips = self._run >= self.clear_samples
+            flips = self._run >= self.clear_samples and held_s >= self.clear_hold_s
         if flips:
             self.force(bad)
             return bad
@@ -130,7 +142,7 @@ class HazardDetector:
         self.config = config or HazardConfig()
         self.clock = clock
         self._signals: dict[str, tuple[Cause, Debouncer]] = {
-            name: (cause, self._debouncer())
+            name: (cause, self._debouncer(cause))
             for name, cause in (
                 ("motor_health", Cause.ROTOR),
                 ("gps_health", Cause.SENSOR),
@@ -204,9 +216,10 @@ class HazardDetector:
         return limit is not None and sample.eph != EPH_UNKNOWN and sample.eph > limit
 
     # -- helpers --------------------------------------------------------------------------
-    def _debouncer(self) -> Debouncer:
+    def _debouncer(self, cause: Cause) -> Debouncer:
         c = self.config
-        return Debouncer(c.samples, c.hold_s, c.clear_samples)
+        clear_hold_s = c.wind_clear_hold_s if cause is Cause.WIND else 0.0
+        return Debouncer(c.samples, c.hold_s, c.clear_samples, clear_hold_s)
 
     def _asserted(self, signal: str) -> bool:
         return self._signals[signal][1].asserted

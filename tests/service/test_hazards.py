@@ -217,6 +217,20 @@ def test_wind_hold_time_with_slow_telemetry(clock):
     assert [c.time_s for c in changes] == [pytest.approx(101.2)]
 
 
+def test_a_wind_clears_only_after_its_hold_below_the_threshold(clock):
+    det = detector(clock, samples=1, clear_samples=2, wind_threshold_m_s=5.0, wind_clear_hold_s=3.0)
+    (raised,) = feed(det, clock, [WindCov(0.0, 9.0)])
+    assert raised.detected
+    gusty = [WindCov(0.0, 1.0)] * 5 + [WindCov(0.0, 9.0)]  # a 2.5 s lull, then a gust
+    assert feed(det, clock, gusty * 3, dt_s=0.5) == [] and det.active == {Cause.WIND}
+    (cleared,) = feed(det, clock, [WindCov(0.0, 1.0)] * 7, dt_s=0.5)
+    assert not cleared.detected and det.active == frozenset()
+    # the other signals keep clearing on their samples alone
+    gps = detector(clock, samples=1, clear_samples=2, wind_clear_hold_s=3.0)
+    feed(gps, clock, [GpsRawInt(fix_type=1)])
+    assert len(feed(gps, clock, [GpsRawInt(fix_type=3)] * 2)) == 1
+
+
 @pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
 def test_non_finite_wind_is_ignored(clock, value):
     det = detector(clock, samples=2, wind_threshold_m_s=5.0)
