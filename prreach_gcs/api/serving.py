@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from prreach_gcs.api.deps import Batches
 from prreach_gcs.api.server import DEFAULT_HTTP, ApiServer, service_api
 from prreach_gcs.api.web import WEB_DIR, dashboard_ready
+from prreach_gcs.domain import HazardModelName
 from prreach_gcs.maps.errors import MapDataError
 from prreach_gcs.maps.registry import load_map
 from prreach_gcs.report.assessment import assessment_png
@@ -57,6 +58,7 @@ class ServeOptions:
     db: str = DEFAULT_DB
     map_name: str = "default"
     threshold: float = DEFAULTS.assessment.threshold
+    hazard_model: HazardModelName = DEFAULTS.assessment.hazard_model
     wind_threshold_m_s: float = DEFAULTS.hazards.wind_threshold_m_s
     deadline_s: float = DEFAULTS.response_deadline_s
     signing_keys: tuple[str, ...] = ()  # FILE or URL=FILE
@@ -112,7 +114,7 @@ def _compose(options: ServeOptions, batches: Callable[[Store, str], Batches] | N
         raise ValueError(f"--workers must be 1..{MAX_WORKERS}, got {options.service.workers}")
     hazard_map = load_map(options.map_name)
     config = ServiceConfig(
-        assessment=AssessmentConfig(threshold=options.threshold),
+        assessment=AssessmentConfig(threshold=options.threshold, hazard_model=options.hazard_model),
         hazards=HazardConfig(wind_threshold_m_s=options.wind_threshold_m_s),
         response_deadline_s=options.deadline_s,
     )

@@ -17,6 +17,7 @@ import logging
 from prreach_gcs.api.deps import Batches
 from prreach_gcs.api.server import DEFAULT_HTTP
 from prreach_gcs.api.serving import DEFAULTS, MAX_WORKERS, ServeOptions, run_serve
+from prreach_gcs.domain import HAZARD_MODELS
 from prreach_gcs.service.server import DEFAULT_URL, ServiceOptions
 from prreach_gcs.store import DEFAULT_URL as DEFAULT_DB
 from prreach_gcs.store import Store
@@ -59,6 +60,14 @@ def register(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=DEFAULTS.assessment.threshold,
         help="risk per flight above which arming is denied",
+    )
+    parser.add_argument(
+        "--hazard-model",
+        choices=HAZARD_MODELS,
+        default=DEFAULTS.assessment.hazard_model,
+        help="what each cause does in the vehicles' assessments and hazard responses (run the "
+        "sim with the same; an API submission chooses its own, ?hazard_model=) "
+        f"(default {DEFAULTS.assessment.hazard_model}; docs/engine.md)",
     )
     parser.add_argument(
         "--wind-threshold",
@@ -113,6 +122,7 @@ def run(args: argparse.Namespace) -> int:
         db=args.db,
         map_name=args.map,
         threshold=args.threshold,
+        hazard_model=args.hazard_model,
         wind_threshold_m_s=args.wind_threshold,
         deadline_s=args.deadline,
         signing_keys=tuple(args.signing_key or ()),
