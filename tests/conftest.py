@@ -18,6 +18,7 @@ PostgreSQL runs share one database, so each test gets its own schema, dropped af
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import time
 import uuid
@@ -316,3 +317,17 @@ def postgres_database() -> Iterator[str]:
         with admin.connect() as connection:
             connection.exec_driver_sql(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
         admin.dispose()
+
+
+@pytest.fixture
+def fenced_short_hop(tmp_path) -> Path:
+    """The short hop's ``.plan`` with an exclusion circle of 3 m where it takes off."""
+    missions = Path(__file__).resolve().parents[1] / "missions"
+    plan = json.loads((missions / "center_city_east_short_hop.plan").read_text())
+    home = plan["mission"]["plannedHomePosition"]
+    plan["geoFence"]["circles"] = [
+        {"circle": {"center": home[:2], "radius": 3.0}, "inclusion": False, "version": 1}
+    ]
+    path = tmp_path / "fenced.plan"
+    path.write_text(json.dumps(plan))
+    return path

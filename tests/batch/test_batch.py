@@ -123,14 +123,8 @@ def client_workers(address: str) -> list[str]:
         return list(client.scheduler_info()["workers"])
 
 
-def test_a_batch_checks_a_plans_geofence_as_assess_does(tmp_path):
-    plan = json.loads(MISSIONS[0].read_text())
-    home = plan["mission"]["plannedHomePosition"]
-    plan["geoFence"]["circles"] = [
-        {"circle": {"center": home[:2], "radius": 3.0}, "inclusion": False, "version": 1}
-    ]  # an exclusion zone where it takes off
-    path = tmp_path / "fenced.plan"
-    path.write_text(json.dumps(plan))
+def test_a_batch_checks_a_plans_geofence_as_assess_does(fenced_short_hop, tmp_path):
+    path = fenced_short_hop
     outcome = assess_text(path.name, path.read_text(), load_map("default"), AssessmentConfig(),
                           DEFAULT_CRUISE_SPEED_M_S)  # fmt: skip
     expected = assess_json(str(path), tmp_path)

@@ -122,14 +122,8 @@ def test_suggest_writes_a_lower_risk_plan_and_prints_before_and_after(tmp_path, 
     )  # printed to 4 digits
 
 
-def test_a_plans_geofence_is_checked_and_reported(tmp_path, capsys):
-    plan = json.loads((ROOT / "missions" / "center_city_east_short_hop.plan").read_text())
-    home = plan["mission"]["plannedHomePosition"]
-    plan["geoFence"]["circles"] = [
-        {"circle": {"center": home[:2], "radius": 3.0}, "inclusion": False, "version": 1}
-    ]  # an exclusion zone where it takes off
-    path = tmp_path / "fenced.plan"
-    path.write_text(json.dumps(plan))
+def test_a_plans_geofence_is_checked_and_reported(fenced_short_hop, tmp_path, capsys):
+    path = fenced_short_hop
     out = tmp_path / "fenced.json"
     assert main(["assess", str(path), "--no-gains", "--json", str(out), *FAST]) == EXIT_REJECT
     printed = capsys.readouterr().out

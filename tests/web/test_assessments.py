@@ -100,16 +100,9 @@ def test_the_report_says_why_a_mission_off_the_map_is_rejected(dashboard, open_t
 
 
 def test_the_report_says_why_a_mission_whose_reach_set_leaves_its_geofence_is_rejected(
-    dashboard, open_tab, tmp_path
+    dashboard, open_tab, fenced_short_hop
 ):
-    plan = json.loads((MISSIONS / "center_city_east_short_hop.plan").read_text())
-    home = plan["mission"]["plannedHomePosition"]
-    plan["geoFence"]["circles"] = [
-        {"circle": {"center": home[:2], "radius": 3.0}, "inclusion": False, "version": 1}
-    ]  # an exclusion zone where it takes off: the 5 m box covers it
-    fenced = tmp_path / "fenced.plan"
-    fenced.write_text(json.dumps(plan))
-    report = submitted_report(dashboard, open_tab, fenced)
+    report = submitted_report(dashboard, open_tab, fenced_short_hop)
     expect(report.get_by_test_id("verdict")).to_have_text("reject")
     reason = report.get_by_test_id("verdict-reason")
     expect(reason).to_contain_text("reach set leaves the geofence: ")
