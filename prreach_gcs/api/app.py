@@ -22,12 +22,13 @@ from prreach_gcs.api.problems import PROBLEM_JSON, install_problem_handlers
 from prreach_gcs.api.routes import api_router, health
 from prreach_gcs.api.schemas import API_PREFIX, ProblemDetails
 from prreach_gcs.api.settings import ApiSettings
-from prreach_gcs.api.views import DetailCache
+from prreach_gcs.api.views import AssessmentDetails
 from prreach_gcs.api.web import mount_dashboard
 from prreach_gcs.service.batches import Batches
 from prreach_gcs.service.fleet import Fleet
 from prreach_gcs.service.jobs import AssessmentQueue
 from prreach_gcs.store import Store
+from prreach_gcs.store.access import Authenticator
 
 __all__ = ["create_app"]
 
@@ -62,7 +63,8 @@ def create_app(
     )
     app.state.settings, app.state.store = settings, store
     app.state.fleet, app.state.queue, app.state.batches = fleet, queue, batches
-    app.state.detail_cache = DetailCache()
+    app.state.assessment_details = AssessmentDetails(store)
+    app.state.authenticator = Authenticator(store)
     install_problem_handlers(app)
     app.include_router(health.router)
     app.include_router(api_router, prefix=API_PREFIX, responses=ERROR_RESPONSES)

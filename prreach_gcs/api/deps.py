@@ -1,27 +1,28 @@
 """Per-request dependencies: the store, the live fleet, the settings and the caller.
 
 Everything comes from ``request.app.state`` (set by :func:`~prreach_gcs.api.app.create_app`),
-so two apps in one process never share a database or a fleet.  The token is looked up on every
-request, so a revocation or an expiry applies to the very next request.
+so two apps in one process never share a database or a fleet.  The token's row is read on
+every request, so a revocation or an expiry applies to the very next request.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Annotated
+from typing import Annotated, TypeVar
 
+import anyio.to_thread
 from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from prreach_gcs.api.problems import ProblemError
 from prreach_gcs.api.settings import ApiSettings
-from prreach_gcs.api.views import DetailCache
+from prreach_gcs.api.views import AssessmentDetails
 from prreach_gcs.service.batches import Batches
 from prreach_gcs.service.fleet import Fleet
 from prreach_gcs.service.jobs import AssessmentQueue
 from prreach_gcs.store import ApiToken, Role, Store
-from prreach_gcs.store.access import authenticate
+from prreach_gcs.store.access import Authenticator
 from prreach_gcs.store.queries import Scope
 
 __all__ = [
@@ -30,14 +31,17 @@ __all__ = [
     "Batches",
     "BatchesDep",
     "Caller",
-    "DetailCacheDep",
+    "DetailsDep",
     "FleetDep",
     "OperatorCaller",
     "QueueDep",
     "Reader",
     "SettingsDep",
     "StoreDep",
+    "run_read",
 ]
+
+T = TypeVar("T")
 
 
 # The dependencies that only read app.state are ``async``: FastAPI runs a plain ``def`` one in
@@ -50,8 +54,8 @@ async def get_settings(request: Request) -> ApiSettings:
     return request.app.state.settings
 
 
-async def get_detail_cache(request: Request) -> DetailCache:
-    return request.app.state.detail_cache
+async def get_assessment_details(request: Request) -> AssessmentDetails:
+    return request.app.state.assessment_details
 
 
 async def get_fleet(request: Request) -> Fleet | None:
@@ -74,7 +78,7 @@ async def get_batches(request: Request) -> Batches:
 
 StoreDep = Annotated[Store, Depends(get_store)]
 SettingsDep = Annotated[ApiSettings, Depends(get_settings)]
-DetailCacheDep = Annotated[DetailCache, Depends(get_detail_cache)]
+DetailsDep = Annotated[AssessmentDetails, Depends(get_assessment_details)]
 FleetDep = Annotated[Fleet | None, Depends(get_fleet)]
 QueueDep = Annotated[AssessmentQueue, Depends(get_queue)]
 BatchesDep = Annotated[Batches, Depends(get_batches)]
@@ -106,14 +110,24 @@ def unauthorised(detail: str, error: str | None = None) -> ProblemError:
     return ProblemError(401, detail, headers={"WWW-Authenticate": challenge})
 
 
-def current_caller(
+async def run_read(store: Store, read: Callable[..., T], *args: object) -> T:
+    """``read(*args)``, a short read of ``store``: on the event loop for SQLite, in a worker
+    thread for a database across a network.  A local read costs less than the hop to a
+    thread and back (which also hands the GIL over twice); a round trip to a server would
+    stall every request behind it."""
+    if store.engine.dialect.name == "sqlite":
+        return read(*args)
+    return await anyio.to_thread.run_sync(read, *args)
+
+
+async def current_caller(
     request: Request,
-    store: StoreDep,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
 ) -> Caller:
     if credentials is None:
         raise unauthorised("this needs a bearer token (Authorization: Bearer TOKEN)")
-    token = authenticate(store, credentials.credentials)
+    check: Authenticator = request.app.state.authenticator
+    token = await run_read(check.store, check, credentials.credentials)
     if token is None:
         raise unauthorised("the token is unknown, expired or revoked", "invalid_token")
     caller = Caller(token)

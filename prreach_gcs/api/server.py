@@ -34,6 +34,10 @@ DEFAULT_HTTP = "127.0.0.1:8000"
 # response must win ~100 times per upload (wind response under 32 API clients, median over
 # without: 1.7-1.8 with four threads, 1.3-1.5 with one or two; reads per second unchanged).
 WORKER_THREADS = 2
+# asyncio's own loop, not uvloop: with work on the loop, uvloop served 32 clients unevenly (a
+# raw ASGI app busy 1 ms per request, wrk -c32: p50 33 / p99 247 ms under uvloop against
+# 33 / 35 ms under asyncio, at the same 950 requests per second).
+LOOP = "asyncio"
 
 
 def parse_address(text: str) -> tuple[str, int]:
@@ -67,6 +71,7 @@ class ApiServer:
             lifespan="off",
             log_config=None,  # the process owns logging (serve sets it up; tests capture it)
             timeout_graceful_shutdown=2,
+            loop=LOOP,
         )
         self._server = uvicorn.Server(config)
         self._thread = threading.Thread(target=self._run, name="http", daemon=True)

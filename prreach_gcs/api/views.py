@@ -5,11 +5,8 @@ from __future__ import annotations
 import threading
 from collections import OrderedDict
 from collections.abc import Sequence
-from dataclasses import dataclass
-from datetime import datetime
 from typing import Any
 
-from pydantic import TypeAdapter
 from sqlalchemy import Row
 
 from prreach_gcs.api.schemas import (
@@ -39,10 +36,8 @@ from prreach_gcs.store import (
 )
 
 __all__ = [
-    "DetailCache",
-    "DetailParts",
+    "AssessmentDetails",
     "assessment_detail_json",
-    "assessment_detail_parts",
     "assessment_summary",
     "event_view",
     "flight_view",
@@ -183,21 +178,9 @@ def assessment_summary(assessment: Assessment) -> AssessmentSummary:
     return AssessmentSummary.model_validate(_assessment_fields(assessment))
 
 
-@dataclass(frozen=True)
-class DetailParts:
-    """An assessment's encoded :class:`AssessmentDetail` but for what may change once it is
-    done (its gain sets and ``artifacts_ready``): ``head`` up to them, ``tail`` after."""
-
-    head: bytes
-    tail: bytes
-
-
-_GAIN_SET_LIST = TypeAdapter(list[GainSetSummary])
-
-
-def assessment_detail_parts(record: queries.AssessmentRecord) -> DetailParts:
-    """The parts of ``record``'s detail, its ``result`` document spliced in as stored (it is
-    JSON already)."""
+def assessment_detail_json(record: queries.AssessmentRecord) -> bytes:
+    """The :class:`AssessmentDetail` of ``record`` as served, its ``result`` document spliced
+    in as stored (it is JSON already)."""
     assessment = record.assessment
     # Built from the store's rows, whose types are the schema's: constructed, not validated
     # (validation was half the cost of a read; the schemathesis test checks what is served).
@@ -210,63 +193,60 @@ def assessment_detail_parts(record: queries.AssessmentRecord) -> DetailParts:
             RiskRowPublic.model_construct(leg=r.leg, cause=r.cause, outcome=r.outcome, risk=r.risk)
             for r in record.risks
         ],
+        gain_sets=[GainSetSummary.model_construct(**_gain_set_fields(g)) for g in record.gain_sets],
+        artifacts_ready=record.artifacts_ready,
     )
-    fields = detail.model_dump_json(include=_HEAD_FIELDS).encode()
+    fields = detail.model_dump_json(exclude={"result"}).encode()
     result = b"null" if record.result_json is None else record.result_json.encode()
-    return DetailParts(fields[:-1] + b',"gain_sets":', b',"result":' + result + b"}")
+    return fields[:-1] + b',"result":' + result + b"}"  # last, as the schema has it
 
 
-# Those before the fields that may change (gain_sets, artifacts_ready) and result, the last
-# three of the schema (a field added after them breaks the byte-identity test).
-_HEAD_FIELDS = set(AssessmentDetail.model_fields) - {"gain_sets", "artifacts_ready", "result"}
+class AssessmentDetails:
+    """Assessments' details as served, from ``store``, the ``size`` done ones read last kept
+    with the live rows (:func:`~prreach_gcs.store.queries.assessment_live_rows`) they were
+    built from and served again only while those rows are the same: a gain set's change or
+    stored artifacts show at once, and a recreated database (another creation time) never
+    gets another's detail."""
 
-
-def assessment_detail_json(parts: DetailParts, live: queries.AssessmentLive) -> bytes:
-    """The :class:`AssessmentDetail` as served: ``parts`` with ``live``'s gain sets and
-    artifacts (``result`` is last, as before the cache: clients see one document)."""
-    gain_sets = [GainSetSummary.model_construct(**_gain_set_fields(g)) for g in live.gain_sets]
-    ready = b"true" if live.artifacts_ready else b"false"
-    return (
-        parts.head
-        + _GAIN_SET_LIST.dump_json(gain_sets)
-        + b',"artifacts_ready":'
-        + ready
-        + parts.tail
-    )
-
-
-class DetailCache:
-    """The :class:`DetailParts` of the ``size`` assessments read last, for done ones only
-    (their parts never change); keyed by id and creation time, so a recreated database
-    never serves another's."""
-
-    def __init__(self, size: int = 256) -> None:
-        self.size = size
-        self._parts: OrderedDict[tuple[int, datetime], DetailParts] = OrderedDict()
+    def __init__(self, store: Store, size: int = 256) -> None:
+        self.store, self.size = store, size
+        self._kept: OrderedDict[int, tuple[tuple[Any, ...], bytes]] = OrderedDict()
         self._lock = threading.Lock()
 
     def __len__(self) -> int:
         with self._lock:
-            return len(self._parts)
+            return len(self._kept)
 
-    def get(self, live: queries.AssessmentLive, assessment_id: int) -> DetailParts | None:
-        if live.status is not AssessmentStatus.DONE:
-            return None
-        with self._lock:
-            key = (assessment_id, live.created_at)
-            parts = self._parts.get(key)
-            if parts is not None:
-                self._parts.move_to_end(key)
-            return parts
+    def body(self, assessment_id: int, scope: queries.Scope) -> bytes:
+        """Assessment ``assessment_id``'s detail as ``scope`` sees it (else
+        :class:`NotFoundError`)."""
+        live = queries.assessment_live_rows(self.store, assessment_id, scope)
+        body = self._get(assessment_id, live)
+        if body is None:
+            record = queries.assessment_record(self.store, assessment_id, scope)
+            body = assessment_detail_json(record)
+            # Kept for a done one (before that, more than the live rows can change) whose
+            # live rows did not change while it was read.
+            if record.assessment.status is AssessmentStatus.DONE and live == (
+                queries.assessment_live_rows(self.store, assessment_id, scope)
+            ):
+                self._put(assessment_id, live, body)
+        return body
 
-    def put(self, record: queries.AssessmentRecord, parts: DetailParts) -> None:
-        assessment = record.assessment
-        if assessment.status is not AssessmentStatus.DONE:
-            return
+    def _get(self, assessment_id: int, live: tuple[Any, ...]) -> bytes | None:
         with self._lock:
-            self._parts[(assessment.id, assessment.created_at)] = parts
-            while len(self._parts) > self.size:
-                self._parts.popitem(last=False)
+            kept = self._kept.get(assessment_id)
+            if kept is None or kept[0] != live:
+                return None
+            self._kept.move_to_end(assessment_id)
+            return kept[1]
+
+    def _put(self, assessment_id: int, live: tuple[Any, ...], body: bytes) -> None:
+        with self._lock:
+            self._kept[assessment_id] = (live, body)
+            self._kept.move_to_end(assessment_id)
+            while len(self._kept) > self.size:
+                self._kept.popitem(last=False)
 
 
 def _assessment_fields(assessment: Assessment | Row[Any]) -> dict[str, object]:

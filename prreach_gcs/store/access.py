@@ -23,6 +23,7 @@ from prreach_gcs.store.store import NotFoundError, Store
 __all__ = [
     "ApiToken",
     "AuditEntry",
+    "Authenticator",
     "Role",
     "TokenError",
     "assign_vehicle",
@@ -128,12 +129,37 @@ _BY_HASH = select(ApiToken.__table__).where(ApiToken.token_sha256 == bindparam("
 def authenticate(store: Store, value: str, *, now: datetime | None = None) -> ApiToken | None:
     """The active token whose value is ``value``, else ``None`` (unknown, expired, revoked).
 
-    Every request asks the database (a revocation by any process applies to the next
-    request), in one Core statement: no session, no identity map."""
+    Every call asks the database (a revocation by any process applies to the next call), in
+    one Core statement: no session, no identity map."""
     with store.reading() as connection:
         row = connection.execute(_BY_HASH, {"sha256": hash_token(value)}).one_or_none()
     token = None if row is None else ApiToken(**row._mapping)  # detached, as store reads are
     return token if token is not None and token.active(now or utc_now()) else None
+
+
+class Authenticator:
+    """:func:`authenticate` for a request at a time: each call still reads the token's row,
+    as the driver returns it (:class:`~prreach_gcs.store.raw.RawReads`), and a row unchanged
+    since a call before reuses the record built from it then (a revocation changes the row;
+    an expiry is checked against the clock on every call)."""
+
+    def __init__(self, store: Store, size: int = 1024) -> None:
+        self.store, self.size = store, size
+        self._records: dict[tuple[Any, ...], ApiToken] = {}
+
+    def __call__(self, value: str, *, now: datetime | None = None) -> ApiToken | None:
+        rows = self.store.raw.rows(_BY_HASH, sha256=hash_token(value))
+        if not rows:
+            return None
+        token = self._records.get(rows[0])
+        if token is None:
+            token = authenticate(self.store, value, now=now)
+            if token is None:
+                return None
+            if len(self._records) >= self.size:
+                self._records.clear()  # tokens in use are few; the next calls refill it
+            self._records[rows[0]] = token
+        return token if token.active(now or utc_now()) else None
 
 
 def tokens(store: Store) -> list[ApiToken]:

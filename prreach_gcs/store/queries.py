@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
+from functools import lru_cache
 from typing import Any, Generic, TypeVar, cast
 
 import sqlalchemy as sa
@@ -46,13 +47,12 @@ from prreach_gcs.store.store import NotFoundError, Store
 from prreach_gcs.store.submissions import AssessmentArtifacts
 
 __all__ = [
-    "AssessmentLive",
     "AssessmentRecord",
     "Page",
     "Scope",
     "VehicleExtras",
     "Window",
-    "assessment_live",
+    "assessment_live_rows",
     "assessment_record",
     "batch_counts",
     "find",
@@ -190,30 +190,19 @@ _GAIN_SETS = (
 )
 
 
-@dataclass(frozen=True)
-class AssessmentLive:
-    """What of an assessment's detail may change once it is done: its gain sets (verified,
-    uploaded, ...) and whether its artifacts are stored; with its status and creation time,
-    which say whether the rest, immutable once done, is the one read before."""
-
-    status: AssessmentStatus
-    created_at: datetime
-    gain_sets: list[sa.Row[Any]]
-    artifacts_ready: bool
-
-    @classmethod
-    def of(cls, record: AssessmentRecord) -> AssessmentLive:
-        assessment = record.assessment
-        return cls(assessment.status, assessment.created_at, record.gain_sets,
-                   record.artifacts_ready)  # fmt: skip
-
-
+# What of a done assessment's detail may still change: whether its artifacts are stored, and
+# its gain sets (verified, uploaded, ...); with its status and creation time, which say whether
+# the rest, immutable once done, is the one read before.  Read raw (``RawReads``), so the
+# gain sets' ``details`` as text: PostgreSQL's driver would give a dict, which no key holds.
 _LIVE = (
     select(
-        Assessment.status.label("assessment_status"),
-        Assessment.created_at.label("assessment_created_at"),
+        Assessment.status,
+        Assessment.created_at,
         _DETAIL.selected_columns.artifacts_ready,
-        *_GAIN_SETS.selected_columns,
+        *[
+            sa.cast(column, Text) if column.name == "details" else column
+            for column in _GAIN_SETS.selected_columns
+        ],
     )
     .select_from(sa.outerjoin(Assessment, GainSet, GainSet.assessment_id == Assessment.id))
     .where(Assessment.id == _ASSESSMENT_ID)
@@ -221,19 +210,20 @@ _LIVE = (
 )
 
 
-def assessment_live(store: Store, assessment_id: int, scope: Scope) -> AssessmentLive:
-    """The :class:`AssessmentLive` of assessment ``assessment_id`` if ``scope`` may see it
-    (else :class:`NotFoundError`), in one statement."""
-    with store.reading() as connection:
-        rows = list(
-            connection.execute(scoped(_LIVE, Assessment, scope), {"assessment_id": assessment_id})
-        )
+@lru_cache(maxsize=256)
+def _live_statement(operator: str | None) -> Select[Any]:
+    # One statement object per scope: raw reads compile each object once.
+    return scoped(_LIVE, Assessment, Scope(operator))
+
+
+def assessment_live_rows(store: Store, assessment_id: int, scope: Scope) -> tuple[Any, ...]:
+    """What may change of assessment ``assessment_id``'s detail once it is done, as the
+    driver's rows (compare them, don't read them), if ``scope`` may see it; else
+    :class:`NotFoundError`.  One statement, outside a transaction."""
+    rows = store.raw.rows(_live_statement(scope.operator), assessment_id=assessment_id)
     if not rows:
         raise _not_found(Assessment, assessment_id)
-    first = rows[0]
-    gain_sets = [row for row in rows if row.id is not None]  # none: one row of NULLs
-    return AssessmentLive(first.assessment_status, first.assessment_created_at, gain_sets,
-                          bool(first.artifacts_ready))  # fmt: skip
+    return tuple(rows)
 
 
 def assessment_record(store: Store, assessment_id: int, scope: Scope) -> AssessmentRecord:

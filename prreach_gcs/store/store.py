@@ -48,6 +48,7 @@ from prreach_gcs.store.models import (
     Verdict,
     utc_now,
 )
+from prreach_gcs.store.raw import RawReads
 
 __all__ = ["NotFoundError", "RiskRow", "Store", "StoreUnavailableError", "create_store"]
 
@@ -112,6 +113,7 @@ class Store:
 
     def __init__(self, engine: Engine) -> None:
         self.engine = engine
+        self.raw = RawReads(engine)  # the API's per-request validators
         self._sessions = sessionmaker(engine, expire_on_commit=False)
         # The session of the thread's :meth:`transaction` (threads start without one).
         self._transaction: ContextVar[Session | None] = ContextVar(

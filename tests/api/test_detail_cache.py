@@ -3,18 +3,19 @@ may still change (its gain sets, its artifacts) shows at once (on SQLite and Pos
 
 from __future__ import annotations
 
-from dataclasses import replace
-from datetime import timedelta
+from sqlalchemy import update
 
-from prreach_gcs.api.views import DetailCache, assessment_detail_parts
-from prreach_gcs.store.queries import AssessmentLive, Scope, assessment_record
+from prreach_gcs.api.views import AssessmentDetails
+from prreach_gcs.store import Assessment
+from prreach_gcs.store.models import utc_now
+from prreach_gcs.store.queries import Scope
 from prreach_gcs.store.submissions import save_artifacts
 
 
 def test_a_cached_detail_shows_gain_set_and_artifact_changes_at_once(api):
     seeds = api.seeds["acme"]
     path = f"/api/v1/assessments/{seeds.assessment}"
-    cache: DetailCache = api.app.state.detail_cache
+    cache: AssessmentDetails = api.app.state.assessment_details
     with api.client(api.token("operator", "acme")) as acme:
         first = acme.get(path)
         assert first.status_code == 200 and first.json()["artifacts_ready"] is False
@@ -28,7 +29,7 @@ def test_a_cached_detail_shows_gain_set_and_artifact_changes_at_once(api):
         assert gain_set["verification"] == {"verified": True, "ack": 0}
         assert changed.json()["artifacts_ready"] is True
         # What a cold cache reads from the store alone is byte for byte what was served.
-        api.app.state.detail_cache = DetailCache()
+        api.app.state.assessment_details = AssessmentDetails(api.store)
         assert acme.get(path).content == changed.content
 
 
@@ -41,15 +42,21 @@ def test_another_organisation_never_gets_a_cached_detail(api):
 
 
 def test_the_cache_keeps_the_details_read_last(api):
-    cache = DetailCache(size=2)
+    details = AssessmentDetails(api.store, size=2)
     ids = [api.seeds["acme"].assessment, api.seeds["acme"].submission,
            api.seeds["globex"].assessment]  # fmt: skip
-    records = [assessment_record(api.store, i, Scope()) for i in ids]
-    for record in records:
-        cache.put(record, assessment_detail_parts(record))
-    live = [AssessmentLive.of(record) for record in records]
-    assert cache.get(live[0], ids[0]) is None  # the oldest went
-    assert cache.get(live[1], ids[1]) is not None and cache.get(live[2], ids[2]) is not None
-    # Another assessment with the same id (a recreated database) is not served the parts.
-    recreated = replace(live[1], created_at=live[1].created_at + timedelta(seconds=1))
-    assert cache.get(recreated, ids[1]) is None
+    before = [details.body(i, Scope()) for i in ids]
+    assert len(details) == 2
+    # A done assessment's result never changes; changed here behind the cache's back, it
+    # shows only in the body of the one no longer kept: the oldest.
+    with api.store.session() as session:
+        session.execute(update(Assessment).where(Assessment.id.in_(ids))
+                        .values(result={"note": "changed"}))  # fmt: skip
+    assert details.body(ids[2], Scope()) == before[2]
+    assert details.body(ids[1], Scope()) == before[1]
+    assert b"changed" in details.body(ids[0], Scope())
+    # Another assessment with the same id (a recreated database) is not served the body.
+    with api.store.session() as session:
+        session.execute(update(Assessment).where(Assessment.id == ids[2])
+                        .values(created_at=utc_now()))  # fmt: skip
+    assert b"changed" in details.body(ids[2], Scope())

@@ -60,12 +60,15 @@ def test_listing_vehicles_costs_the_same_statements_for_1_or_12(served):
     store, url = served
     _, token = create_token(store, name="faa", role="regulator")
     with httpx.Client(base_url=url, headers={"Authorization": f"Bearer {token}"}) as client:
+        assert client.get("/api/v1/me").status_code == 200  # the token's record is known
         add_vehicles(store, 1, 1)
         one, items = selects_to_list(store, client)
         add_vehicles(store, 2, 11)
         twelve, items = selects_to_list(store, client)
     assert len(items) == 12
-    assert twelve == one <= 4  # token, page, gain sets, risk-to-go events
+    # The page, gain sets and risk-to-go events; the token's row is read below SQLAlchemy
+    # (store.raw), unseen by its cursor events, once its record is known.
+    assert twelve == one <= 3
     for item in items:
         system_id = item["system_id"]
         assert item["active_gain_set"]["gain_id"] == 100 * system_id + 1

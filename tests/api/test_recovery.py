@@ -39,9 +39,10 @@ SUBMISSIONS = 20
 # Enough missions that a replica cannot finish the batch before it is killed: Dask's local
 # cluster (two workers here) starts on the first batch, then a second or so per mission.
 BATCH = {
-    # Enough that a replica killed after its first result has not finished them all, even
-    # on a quiet machine (about 0.5 s a mission).
-    "missions": [{"name": f"m{i:02d}.plan", "content": MISSION.decode()} for i in range(40)],
+    # Enough that a replica killed after its first result and a recovery sweep (7.5 s) has
+    # not finished them all, even on a quiet machine (two workers, about 0.25 s a mission:
+    # 40 were all done once).
+    "missions": [{"name": f"m{i:02d}.plan", "content": MISSION.decode()} for i in range(80)],
     "solve_gains": False,
 }
 UNFINISHED = (AssessmentStatus.QUEUED, AssessmentStatus.RUNNING)

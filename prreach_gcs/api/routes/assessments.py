@@ -15,11 +15,12 @@ from fastapi import APIRouter, Query, Request, Response
 
 from prreach_gcs.api.deps import (
     Caller,
-    DetailCacheDep,
+    DetailsDep,
     OperatorCaller,
     QueueDep,
     Reader,
     StoreDep,
+    run_read,
 )
 from prreach_gcs.api.params import IdFilter, RecordId, WindowDep, listed
 from prreach_gcs.api.problems import ProblemError
@@ -30,11 +31,7 @@ from prreach_gcs.api.schemas import (
     AssessmentSummary,
     Page,
 )
-from prreach_gcs.api.views import (
-    assessment_detail_json,
-    assessment_detail_parts,
-    assessment_summary,
-)
+from prreach_gcs.api.views import assessment_summary
 from prreach_gcs.domain import HazardModelName
 from prreach_gcs.service.jobs import (
     AssessmentQueue,
@@ -43,7 +40,7 @@ from prreach_gcs.service.jobs import (
     make_request,
 )
 from prreach_gcs.store import Assessment, AssessmentStatus, Store, Verdict
-from prreach_gcs.store.queries import AssessmentLive, assessment_live, assessment_record, find
+from prreach_gcs.store.queries import find
 from prreach_gcs.store.submissions import AssessmentArtifacts, artifacts
 
 router = APIRouter(prefix="/assessments", tags=["assessments"])
@@ -168,18 +165,11 @@ def _bad_mission(error: SubmissionError) -> ProblemError:
     summary="An assessment: status, verdict, risks, gain sets",
     response_model=AssessmentDetail,
 )
-def get_assessment(
-    assessment_id: RecordId, caller: Reader, store: StoreDep, cache: DetailCacheDep
-) -> Response:
-    # Served as bytes, not through the response model's validation: a done assessment's
-    # parts from the cache (one statement reads what may have changed), else from the store.
-    live = assessment_live(store, assessment_id, caller.scope)
-    parts = cache.get(live, assessment_id)
-    if parts is None:
-        record = assessment_record(store, assessment_id, caller.scope)
-        parts, live = assessment_detail_parts(record), AssessmentLive.of(record)
-        cache.put(record, parts)
-    return Response(assessment_detail_json(parts, live), media_type="application/json")
+async def get_assessment(assessment_id: RecordId, caller: Reader, details: DetailsDep) -> Response:
+    # Served as bytes, not through the response model's validation (the schemathesis test
+    # checks what is served).
+    body = await run_read(details.store, details.body, assessment_id, caller.scope)
+    return Response(body, media_type="application/json")
 
 
 def _artifacts(store: Store, assessment_id: RecordId, caller: Caller) -> AssessmentArtifacts:
