@@ -14,8 +14,11 @@ threads): on a shared machine the latencies are the machine's, the CPU per reque
 
 ``--response N`` then measures what API load does to the hazard response: the simulator, the
 ground service and the API in this process (as ``serve`` runs them), ``N`` wind onsets to a
-verified gain set (``bench_response.trial``) without load and again while the same load
-generator drives the API with 32 clients; both medians and their ratio, in the same run.
+verified gain set (``bench_response.trial``) without load, ``N`` while the same load generator
+drives the API with 32 clients, and ``N`` under that load with an API that does not give way
+to responses (the baseline), interleaved; medians from onset and from detection (the
+service's part: under ``city`` the gusts crossing the detector's threshold add a wait that
+no load changes) and their ratios, in the same run.
 Prints tables and writes ``bench/results/api.json``.  Run from the project root:
 
     python bench/bench_api.py [--requests 2000] [--seconds 20] [--warmup 2]
@@ -38,12 +41,13 @@ from pathlib import Path
 
 import httpx
 import psutil
-from bench_response import HOME, MISSION, SERVICE_SYSID, trial  # scripts run from bench/
+from bench_response import HOME, MISSION, SERVICE_SYSID, Trial, trial  # scripts run from bench/
 from loadgen import GENERATOR, background_load, drive, warm_up
 from timing import stats
 
 from prreach_gcs.api import create_app
 from prreach_gcs.api.server import ApiServer
+from prreach_gcs.api.settings import ApiSettings
 from prreach_gcs.engine.dynamics import Cause
 from prreach_gcs.link import CommandClient, MavlinkEndpoint, MissionClient, ParamClient, wait_for
 from prreach_gcs.maps.registry import load_map
@@ -112,9 +116,13 @@ def post_to_done(client: httpx.Client, path: Path, timeout_s: float) -> dict:
 
 
 def response_under_load(trials: int, clients: int) -> dict:
-    """Wind onset -> verified gain set, without and with API load on the same process."""
+    """Wind onset -> verified gain set without API load, under API load with the API giving
+    way to responses (as served), and under load without giving way (``give_way_s=0``, the
+    baseline); the three interleaved, trial by trial, on one service."""
     sys.setswitchinterval(SWITCH_INTERVAL_S)  # as ``prreach-gcs serve`` does
     config = ServiceConfig(assessment=AssessmentConfig(period_steps=20, horizon=10))
+    arms: dict[str, list[Trial]] = {"without_load": [], "under_load": [],
+                                    "under_load_not_giving_way": []}  # fmt: skip
     with (
         tempfile.TemporaryDirectory() as tmp,
         running_sim(Path(tmp), extra_args=("--home", HOME)) as sim,
@@ -127,8 +135,15 @@ def response_under_load(trials: int, clients: int) -> dict:
             store=store, hazard_map=load_map("default"), config=config,
             options=ServiceOptions(sysid=SERVICE_SYSID),
         ).start()  # fmt: skip
-        api = ApiServer(create_app(store=store, fleet=GroundFleet(service)), "127.0.0.1", 0)
-        api.start()
+        fleet = GroundFleet(service)
+        apis = {
+            "under_load": ApiServer(create_app(store=store, fleet=fleet), "127.0.0.1", 0),
+            "under_load_not_giving_way": ApiServer(
+                create_app(ApiSettings(give_way_s=0), store=store, fleet=fleet), "127.0.0.1", 0
+            ),
+        }
+        for api in apis.values():
+            api.start()
         gc.freeze()  # as ``prreach-gcs serve`` does once started
         link = MavlinkEndpoint(
             sim.ports["api_client"], ("127.0.0.1", sim.ports["api_vehicle"]), sysid=250, compid=190
@@ -141,27 +156,35 @@ def response_under_load(trials: int, clients: int) -> dict:
                 time.sleep(0.1)
             assert session.assessed.wait(120.0), "no assessment"
             (assessment,) = store.assessments(vehicle_id=session.vehicle_id)
-            urls = [
-                f"{api.url}/api/v1/assessments/{assessment.id}",
-                f"{api.url}/api/v1/events?vehicle_id={session.vehicle_id}&limit=50",
-                f"{api.url}/api/v1/vehicles/{session.vehicle_id}",
+            paths = [
+                f"/api/v1/assessments/{assessment.id}",
+                f"/api/v1/events?vehicle_id={session.vehicle_id}&limit=50",
+                f"/api/v1/vehicles/{session.vehicle_id}",
             ]
-            idle = [trial(Cause.WIND, session, params, commands)[0] for _ in range(trials)]
-            with background_load(urls, token, clients):
-                time.sleep(2.0)  # the load is on
-                loaded = [trial(Cause.WIND, session, params, commands)[0] for _ in range(trials)]
+            for _ in range(trials):
+                arms["without_load"].append(trial(Cause.WIND, session, params, commands))
+                for arm, api in apis.items():
+                    with background_load([api.url + path for path in paths], token, clients):
+                        time.sleep(1.0)  # the load is on
+                        arms[arm].append(trial(Cause.WIND, session, params, commands))
         finally:
             link.close()
-            api.stop()
+            for api in apis.values():
+                api.stop()
             service.stop()
             store.dispose()
-    without, under = stats(idle), stats(loaded)
-    return {
-        "clients": clients,
-        "without_load": without,
-        "under_load": under,
-        "median_ratio": under["median_ms"] / without["median_ms"],
-    }
+    report: dict = {"clients": clients}
+    for arm, runs in arms.items():
+        report[arm] = {
+            "onset_to_verified": stats([run.onset_to_verified_s for run in runs]),
+            "detection_to_verified": stats([run.detection_to_verified_s for run in runs]),
+        }
+    for part in ("onset_to_verified", "detection_to_verified"):
+        idle = report["without_load"][part]["median_ms"]
+        report[f"{part}_median_ratio"] = {
+            arm: report[arm][part]["median_ms"] / idle for arm in apis
+        }
+    return report
 
 
 def with_server_cpu(server: psutil.Process, cell) -> dict:
@@ -178,6 +201,23 @@ def seed_events(store, vehicle_id: int) -> None:
     for n in range(SEEDED_EVENTS):
         kind = EventKind.RISK_TO_GO if n % 2 else EventKind.HAZARD_DETECTED
         store.record_event(kind, vehicle_id=vehicle_id, details={"n": n, "cause": "wind"})
+
+
+def print_response(response: dict) -> None:
+    print(f"\n{'wind response, ms':>26} {'n':>4} {'onset->verified median':>23} {'p95':>6} "
+          f"{'detection->verified median':>27} {'p95':>6}")  # fmt: skip
+    for arm in ("without_load", "under_load", "under_load_not_giving_way"):
+        onset, detection = (
+            response[arm]["onset_to_verified"],
+            response[arm]["detection_to_verified"],
+        )
+        print(f"{arm:>26} {onset['n']:>4} {onset['median_ms']:23.0f} {onset['p95_ms']:6.0f} "
+              f"{detection['median_ms']:27.0f} {detection['p95_ms']:6.0f}")  # fmt: skip
+    for part in ("onset_to_verified", "detection_to_verified"):
+        ratios = response[f"{part}_median_ratio"]
+        print(f"median ratio over without load, {part}: " + ", ".join(
+            f"{arm} {ratio:.2f}" for arm, ratio in ratios.items()))  # fmt: skip
+    print(f"({response['clients']} API clients)")
 
 
 def main() -> int:
@@ -259,13 +299,7 @@ def main() -> int:
         seconds = "-" if m["post_to_done_s"] is None else f"{m['post_to_done_s']:.1f}"
         print(f"{m['mission']:>40} {m['status']:>8} {m['verdict'] or '-':>8} {seconds:>15}")
     if response is not None:
-        print(f"\n{'wind response':>18} {'n':>4} {'median ms':>10} {'p95 ms':>8} {'max ms':>8}")
-        for label in ("without_load", "under_load"):
-            row = response[label]
-            print(f"{label:>18} {row['n']:>4} {row['median_ms']:10.0f} {row['p95_ms']:8.0f} "
-                  f"{row['max_ms']:8.0f}")  # fmt: skip
-        print(f"{'median ratio':>18} {response['median_ratio']:.2f} "
-              f"({response['clients']} API clients)")  # fmt: skip
+        print_response(response)
     out = ROOT / "bench" / "results" / "api.json"
     out.parent.mkdir(exist_ok=True)
     out.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")

@@ -27,6 +27,7 @@ import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import NamedTuple
 
 from timing import save_report, stats  # bench/timing.py: scripts run from bench/ on sys.path
 
@@ -59,8 +60,14 @@ def set_hazard(cause: Cause, on: bool, params: ParamClient, commands: CommandCli
         raise RuntimeError(f"INJECT_FAILURE {cause} refused ({ack.result})")
 
 
-def trial(cause: Cause, session: VehicleSession, params, commands) -> tuple[float, str]:
-    """One onset -> verified latency (s) and the origin of the verified set."""
+class Trial(NamedTuple):
+    onset_to_verified_s: float
+    detection_to_verified_s: float  # the service's own part: the rest is the detector's wait
+    origin: str  # of the verified set: offline or online
+
+
+def trial(cause: Cause, session: VehicleSession, params, commands) -> Trial:
+    """One hazard, from its injection to the verified set on the vehicle."""
     last = max((e.id for e in session.store.events()), default=0)
     onset_s = time.monotonic()
     set_hazard(cause, True, params, commands)
@@ -68,9 +75,13 @@ def trial(cause: Cause, session: VehicleSession, params, commands) -> tuple[floa
     while time.monotonic() < deadline:
         for event in session.store.events(after_id=last, kinds=[EventKind.VERIFIED]):
             if event.details.get("cause") == cause.value:
+                (detected, *_) = session.store.events(
+                    after_id=last, kinds=[EventKind.HAZARD_DETECTED]
+                )
                 set_hazard(cause, False, params, commands)
                 _wait_cleared(session, cause)
-                return event.monotonic_s - onset_s, str(event.details.get("origin"))
+                return Trial(event.monotonic_s - onset_s, event.monotonic_s - detected.monotonic_s,
+                             str(event.details.get("origin")))  # fmt: skip
         time.sleep(0.005)
     set_hazard(cause, False, params, commands)
     raise TimeoutError(f"{cause}: no verified gain set 20 s after onset")
@@ -128,10 +139,10 @@ def measure(sim: SimProcess, work_in: str, trials: int, logs: Path) -> dict[str,
         assert session.assessed.wait(120.0), "no assessment"
         for cause in (Cause.WIND, Cause.ROTOR, Cause.SENSOR):
             runs = [trial(cause, session, params, commands) for _ in range(trials)]
-            latencies = [latency for latency, _ in runs]
+            latencies = [run.onset_to_verified_s for run in runs]
             results[cause.value] = {
                 **stats(latencies),
-                "online_share": sum(origin == "online" for _, origin in runs) / len(runs),
+                "online_share": sum(run.origin == "online" for run in runs) / len(runs),
             }
     finally:
         operator.close()

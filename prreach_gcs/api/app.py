@@ -17,7 +17,7 @@ from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
 from prreach_gcs import __version__
-from prreach_gcs.api.middleware import AuditLog, BodyLimit
+from prreach_gcs.api.middleware import AuditLog, BodyLimit, GiveWay
 from prreach_gcs.api.problems import PROBLEM_JSON, install_problem_handlers
 from prreach_gcs.api.routes import api_router, health
 from prreach_gcs.api.schemas import API_PREFIX, ProblemDetails
@@ -73,6 +73,8 @@ def create_app(
     # The last added is the outermost: the audit log sees the body limit's 413 too.
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     app.add_middleware(AuditLog, store=store, prefix=API_PREFIX)
+    if fleet is not None:  # outermost: a request waits before it costs anything
+        app.add_middleware(GiveWay, fleet=fleet, max_wait_s=settings.give_way_s)
     if settings.web_dir is not None:
         mount_dashboard(app, settings.web_dir)
     return app

@@ -110,14 +110,15 @@ def unauthorised(detail: str, error: str | None = None) -> ProblemError:
     return ProblemError(401, detail, headers={"WWW-Authenticate": challenge})
 
 
-async def run_read(store: Store, read: Callable[..., T], *args: object) -> T:
-    """``read(*args)``, a short read of ``store``: on the event loop for SQLite, in a worker
-    thread for a database across a network.  A local read costs less than the hop to a
-    thread and back (which also hands the GIL over twice); a round trip to a server would
-    stall every request behind it."""
+async def run_read(store: Store, read: Callable[[], T]) -> T:
+    """``read()``, a short read of ``store``: on the event loop for SQLite, in a worker thread
+    for a database across a network.  A local read costs less than the hop to a thread and
+    back (which also hands the GIL over twice), and work on the loop is what the API holds
+    while a hazard response runs (``GiveWay``); a round trip to a server would stall every
+    request behind it."""
     if store.engine.dialect.name == "sqlite":
-        return read(*args)
-    return await anyio.to_thread.run_sync(read, *args)
+        return read()
+    return await anyio.to_thread.run_sync(read)
 
 
 async def current_caller(
@@ -127,7 +128,7 @@ async def current_caller(
     if credentials is None:
         raise unauthorised("this needs a bearer token (Authorization: Bearer TOKEN)")
     check: Authenticator = request.app.state.authenticator
-    token = await run_read(check.store, check, credentials.credentials)
+    token = await run_read(check.store, lambda: check(credentials.credentials))
     if token is None:
         raise unauthorised("the token is unknown, expired or revoked", "invalid_token")
     caller = Caller(token)

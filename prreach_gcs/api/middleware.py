@@ -1,10 +1,12 @@
-"""ASGI middleware: the request body limit (413) and the audit log of writes.
+"""ASGI middleware: the request body limit (413), the audit log of writes, and giving way to
+hazard responses.
 
 Both are plain ASGI (not ``BaseHTTPMiddleware``) so the event stream passes through untouched.
 """
 
 from __future__ import annotations
 
+import asyncio
 import json
 from typing import Any
 
@@ -12,10 +14,11 @@ import anyio
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from prreach_gcs.api.problems import problem_response
+from prreach_gcs.service.fleet import Fleet
 from prreach_gcs.store import Store
 from prreach_gcs.store.access import record_audit
 
-__all__ = ["AuditLog", "BodyLimit"]
+__all__ = ["AuditLog", "BodyLimit", "GiveWay"]
 
 READ_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
 
@@ -115,3 +118,27 @@ class AuditLog:
             status_code=status,
             details=json.loads(json.dumps(details, default=str)),
         )
+
+
+class GiveWay:
+    """Hold each new request while ``fleet`` has a hazard response under way, for at most
+    ``max_wait_s``: the response's link threads then have the GIL and the cores to
+    themselves (the requests already started finish; on the event loop, that is one).
+
+    One task looks every ``poll_s`` for every request waiting, so waiting costs nothing."""
+
+    def __init__(self, app: ASGIApp, fleet: Fleet, max_wait_s: float, poll_s: float = 0.002):
+        self.app, self.fleet, self.max_wait_s, self.poll_s = app, fleet, max_wait_s, poll_s
+        self._over: asyncio.Task[None] | None = None
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] == "http" and self.fleet.responding():
+            if self._over is None or self._over.done():
+                self._over = asyncio.ensure_future(self._responses_over())
+            with anyio.move_on_after(self.max_wait_s):
+                await asyncio.shield(self._over)
+        await self.app(scope, receive, send)
+
+    async def _responses_over(self) -> None:
+        while self.fleet.responding():
+            await asyncio.sleep(self.poll_s)

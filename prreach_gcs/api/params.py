@@ -9,7 +9,7 @@ from typing import Annotated, Any, TypeVar
 from fastapi import Depends, Path, Query
 from pydantic import AwareDatetime
 
-from prreach_gcs.api.deps import Caller, SettingsDep
+from prreach_gcs.api.deps import Caller, SettingsDep, run_read
 from prreach_gcs.api.problems import ProblemError
 from prreach_gcs.api.schemas import Page
 from prreach_gcs.store import Store, queries
@@ -65,7 +65,7 @@ def page_of(page: queries.Page[Any], view: Callable[[Any], Item]) -> Page[Item]:
     return Page[Any](items=list(items), next_cursor=cursor)
 
 
-def listed(
+async def listed(
     store: Store,
     model: type[Row],
     caller: Caller,
@@ -75,5 +75,8 @@ def listed(
 ) -> Page[Item]:
     """A list route's answer: the page of ``model`` rows ``caller`` may see in ``window``,
     narrowed by ``filters`` (those of :func:`~prreach_gcs.store.queries.list_page`), each row
-    shown by ``view``."""
-    return page_of(queries.list_page(store, model, caller.scope, window, **filters), view)
+    shown by ``view`` (read with :func:`~prreach_gcs.api.deps.run_read`)."""
+    return await run_read(
+        store,
+        lambda: page_of(queries.list_page(store, model, caller.scope, window, **filters), view),
+    )

@@ -75,6 +75,9 @@ class Fleet(Protocol):
         """Command ``action`` (:class:`ContingencyError` when it cannot be); ``None`` when no
         link serves the vehicle."""
 
+    def responding(self) -> bool:
+        """Whether a hazard response is under way (work that can wait gives way to it)."""
+
 
 class GroundFleet:
     """The :class:`Fleet` of a running :class:`GroundService`."""
@@ -85,6 +88,9 @@ class GroundFleet:
     def _session(self, vehicle_id: int) -> VehicleSession | None:
         sessions = self.service.live_sessions()
         return next((s for s in sessions if s.vehicle_id == vehicle_id), None)
+
+    def responding(self) -> bool:
+        return self.service.responses.active
 
     def live(self, vehicle_id: int) -> LiveState | None:
         session = self._session(vehicle_id)

@@ -24,6 +24,7 @@ from prreach_gcs.maps.registry import NamedMap
 from prreach_gcs.service.geometry import PngRenderer
 from prreach_gcs.service.lease import LeaseKeeper, vehicle_lease_key
 from prreach_gcs.service.online import OnlineSolver
+from prreach_gcs.service.priority import ResponsesInProgress
 from prreach_gcs.service.vehicle import ServiceConfig, VehicleSession
 from prreach_gcs.service.workers import (
     DEFAULT_MAX_QUEUED,
@@ -132,6 +133,7 @@ class GroundService:
         self.store, self.map = store, hazard_map
         self.operator = options.operator
         self.render_png = render_png
+        self.responses = ResponsesInProgress()  # every vehicle's, for the API to give way to
         self.config = config or ServiceConfig()
         self.sysid = options.sysid
         self.routers = {
@@ -241,6 +243,7 @@ class GroundService:
                 config=self.config,
                 may_command=lambda: self.leases.holds(lease, for_s=COMMAND_MARGIN_S),
                 render_png=self.render_png,
+                responses=self.responses,
             )
             self.sessions[key].start()
             self.leases.watch(lease, self.sessions[key].on_lease)

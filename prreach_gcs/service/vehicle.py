@@ -70,6 +70,7 @@ from prreach_gcs.service.errors import BadInputError
 from prreach_gcs.service.geometry import PngRenderer, assessment_artifacts
 from prreach_gcs.service.hazards import HazardChange, HazardConfig, HazardDetector
 from prreach_gcs.service.online import OnlinePlanner, OnlineSolver
+from prreach_gcs.service.priority import ResponsesInProgress
 from prreach_gcs.service.records import save_artifacts_of, save_assessment, stored_offline_sets
 from prreach_gcs.service.response import HazardResponder
 from prreach_gcs.service.rest_of_flight import Reports, RiskReport, VehicleState
@@ -174,6 +175,7 @@ class VehicleSession:
         clock: Callable[[], float] = time.monotonic,
         may_command: Callable[[], bool] = lambda: True,
         render_png: PngRenderer | None = None,
+        responses: ResponsesInProgress | None = None,
     ) -> None:
         if hazard_map.frame is None:
             raise BadInputError(f"map {hazard_map.name!r} has no geographic frame")
@@ -189,6 +191,7 @@ class VehicleSession:
         self._unanswered: set[Cause] = set()  # hazards seen while not commanding
         self._took_command = threading.Event()  # set by the lease thread, read by telemetry
         self.render_png = render_png  # the plot of each assessment, if given
+        self.responses = responses or ResponsesInProgress()  # the service's, shared
         self.vehicle_id = store.upsert_vehicle(key, system_id=sysid).id
         store.close_open_flights(self.vehicle_id)  # left open by a service that was killed
         self.detector = HazardDetector(self.config.hazards, clock=clock)
@@ -630,8 +633,13 @@ class VehicleSession:
         responder.flight_id = self.flight_id
         # Snapshot now, compute in the response thread: telemetry must not wait for geodesy.
         kinematics, wind = self.kinematics, self.detector.wind_ned_m_s
-        self._respond.submit(self._safely, self._respond_to, responder, planner, change,
-                             kinematics, wind)  # fmt: skip
+        self.responses.begin()  # from detection: the API gives way until the upload is done
+        try:
+            self._respond.submit(self._safely, self._respond_to, responder, planner, change,
+                                 kinematics, wind)  # fmt: skip
+        except RuntimeError:  # the session is stopping: no response will run
+            self.responses.end()
+            raise
 
     def on_lease(self, held: bool) -> None:
         """This replica took (or lost) the vehicle's lease: carry on where the last holder
@@ -665,7 +673,10 @@ class VehicleSession:
         kinematics: _Kinematics,
         wind: tuple[float, float] | None,
     ) -> None:
-        responder.respond(change, self._vehicle_state(planner, kinematics, wind))
+        try:
+            responder.respond(change, self._vehicle_state(planner, kinematics, wind))
+        finally:
+            self.responses.end()
 
     def _vehicle_state(
         self,

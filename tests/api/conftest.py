@@ -45,6 +45,7 @@ class RecordingFleet:
     """Every vehicle is linked; controls are recorded, not sent anywhere."""
 
     calls: list[tuple[str, int, object]] = field(default_factory=list)
+    in_response: bool = False  # a hazard response under way
 
     def live(self, vehicle_id: int) -> LiveState:
         return LiveState(
@@ -68,6 +69,9 @@ class RecordingFleet:
     def command_contingency(self, vehicle_id: int, action: Action) -> CommandedContingency:
         self.calls.append(("command_contingency", vehicle_id, action))
         return CommandedContingency(action, command=21, result=0, accepted=True)
+
+    def responding(self) -> bool:
+        return self.in_response
 
 
 @dataclass(frozen=True)

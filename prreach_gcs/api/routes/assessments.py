@@ -58,7 +58,7 @@ MISSION_BODY = {
 
 
 @router.get("", summary="Assessments, newest first")
-def list_assessments(
+async def list_assessments(
     caller: Reader,
     store: StoreDep,
     window: WindowDep,
@@ -69,7 +69,7 @@ def list_assessments(
     verdict: Verdict | None = None,
     status: AssessmentStatus | None = None,
 ) -> Page[AssessmentSummary]:
-    return listed(
+    return await listed(
         store, Assessment, caller, window, assessment_summary, operator=operator,
         vehicle_id=vehicle_id, verdict=verdict, status=status,
     )  # fmt: skip
@@ -168,7 +168,7 @@ def _bad_mission(error: SubmissionError) -> ProblemError:
 async def get_assessment(assessment_id: RecordId, caller: Reader, details: DetailsDep) -> Response:
     # Served as bytes, not through the response model's validation (the schemathesis test
     # checks what is served).
-    body = await run_read(details.store, details.body, assessment_id, caller.scope)
+    body = await run_read(details.store, lambda: details.body(assessment_id, caller.scope))
     return Response(body, media_type="application/json")
 
 

@@ -13,11 +13,11 @@ router = APIRouter(prefix="/audit", tags=["audit"])
 
 
 @router.get("", summary="The audit log, newest first")
-def list_audit(
+async def list_audit(
     caller: AuditReader,
     store: StoreDep,
     window: WindowDep,
     operator: str | None = None,
 ) -> Page[AuditEntryPublic]:
-    return listed(store, AuditEntry, caller, window, AuditEntryPublic.model_validate,
+    return await listed(store, AuditEntry, caller, window, AuditEntryPublic.model_validate,
                   operator=operator)  # fmt: skip

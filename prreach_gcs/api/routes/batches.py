@@ -16,7 +16,7 @@ import anyio
 from fastapi import APIRouter, Query, Request, Response
 from pydantic import Field
 
-from prreach_gcs.api.deps import BatchesDep, OperatorCaller, Reader, StoreDep
+from prreach_gcs.api.deps import BatchesDep, OperatorCaller, Reader, StoreDep, run_read
 from prreach_gcs.api.params import RecordId, WindowDep, page_of
 from prreach_gcs.api.schemas import API_PREFIX, Page, Schema
 from prreach_gcs.mission import DEFAULT_CRUISE_SPEED_M_S
@@ -90,17 +90,20 @@ class BatchDetail(BatchSummary):
 
 
 @router.get("", summary="Assessment batches, newest first")
-def list_batches(
+async def list_batches(
     caller: Reader,
     store: StoreDep,
     window: WindowDep,
     operator: Annotated[str | None, Query(description="submitted by this organisation")] = None,
 ) -> Page[BatchSummary]:
-    page = list_page(store, AssessmentBatch, caller.scope, window, operator=operator)
-    counts = batch_counts(store, [batch.id for batch in page.items])
-    return page_of(
-        page, lambda batch: BatchSummary.model_validate(_fields(batch, counts[batch.id]))
-    )
+    def read() -> Page[BatchSummary]:
+        page = list_page(store, AssessmentBatch, caller.scope, window, operator=operator)
+        counts = batch_counts(store, [batch.id for batch in page.items])
+        return page_of(
+            page, lambda batch: BatchSummary.model_validate(_fields(batch, counts[batch.id]))
+        )
+
+    return await run_read(store, read)
 
 
 @router.post(
@@ -133,8 +136,8 @@ async def submit_batch(
 
 
 @router.get("/{batch_id}", summary="A batch: status, counts, and each mission")
-def get_batch(batch_id: RecordId, caller: Reader, store: StoreDep) -> BatchDetail:
-    batch = find(store, AssessmentBatch, batch_id, caller.scope)
+async def get_batch(batch_id: RecordId, caller: Reader, store: StoreDep) -> BatchDetail:
+    batch = await run_read(store, lambda: find(store, AssessmentBatch, batch_id, caller.scope))
     items = [BatchItemPublic.model_validate(item) for item in batch.items]
     counts = dict.fromkeys((status.value for status in AssessmentStatus), 0)
     for item in batch.items:

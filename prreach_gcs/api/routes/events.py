@@ -28,7 +28,7 @@ KindsFilter = Annotated[list[EventKind] | None, Query(description="only these ki
 
 
 @router.get("", summary="Events, newest first")
-def list_events(
+async def list_events(
     caller: Reader,
     store: StoreDep,
     window: WindowDep,
@@ -36,7 +36,7 @@ def list_events(
     flight_id: IdFilter = None,
     kind: KindsFilter = None,
 ) -> Page[EventPublic]:
-    return listed(
+    return await listed(
         store, Event, caller, window, event_view, vehicle_id=vehicle_id, flight_id=flight_id,
         kinds=kind,
     )  # fmt: skip

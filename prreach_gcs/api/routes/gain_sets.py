@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from prreach_gcs.api.deps import Reader, StoreDep
+from prreach_gcs.api.deps import Reader, StoreDep, run_read
 from prreach_gcs.api.params import IdFilter, RecordId, WindowDep, listed
 from prreach_gcs.api.schemas import GainSetDetail, GainSetSummary, Page
 from prreach_gcs.api.views import gain_set_detail, gain_set_summary
@@ -16,7 +16,7 @@ router = APIRouter(prefix="/gain-sets", tags=["gain sets"])
 
 
 @router.get("", summary="Gain sets, newest first (without their matrices)")
-def list_gain_sets(
+async def list_gain_sets(
     caller: Reader,
     store: StoreDep,
     window: WindowDep,
@@ -25,12 +25,14 @@ def list_gain_sets(
     assessment_id: IdFilter = None,
     operator: str | None = None,
 ) -> Page[GainSetSummary]:
-    return listed(
+    return await listed(
         store, GainSet, caller, window, gain_set_summary, vehicle_id=vehicle_id,
         flight_id=flight_id, assessment_id=assessment_id, operator=operator,
     )  # fmt: skip
 
 
 @router.get("/{gain_set_id}", summary="A gain set with its 4 x 12 matrix")
-def get_gain_set(gain_set_id: RecordId, caller: Reader, store: StoreDep) -> GainSetDetail:
-    return gain_set_detail(find(store, GainSet, gain_set_id, caller.scope))
+async def get_gain_set(gain_set_id: RecordId, caller: Reader, store: StoreDep) -> GainSetDetail:
+    return await run_read(
+        store, lambda: gain_set_detail(find(store, GainSet, gain_set_id, caller.scope))
+    )

@@ -11,7 +11,7 @@ router = APIRouter(prefix="/me", tags=["tokens"])
 
 
 @router.get("", summary="The caller's token: name, role, organisation")
-def whoami(caller: Reader) -> CallerPublic:
+async def whoami(caller: Reader) -> CallerPublic:  # no I/O: on the loop
     token = caller.token
     return CallerPublic(
         name=token.name, role=token.role.value, operator=token.operator, expires_at=token.expires_at

@@ -7,7 +7,7 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request
 
-from prreach_gcs.api.deps import AdminCaller, FleetDep, OperatorCaller, Reader, StoreDep
+from prreach_gcs.api.deps import AdminCaller, FleetDep, OperatorCaller, Reader, StoreDep, run_read
 from prreach_gcs.api.params import IdFilter, RecordId, WindowDep, page_of
 from prreach_gcs.api.problems import ProblemError
 from prreach_gcs.api.routes.events import KindsFilter, list_events
@@ -27,27 +27,32 @@ router = APIRouter(prefix="/vehicles", tags=["vehicles"])
 
 
 @router.get("", summary="List vehicles")
-def list_vehicles(
+async def list_vehicles(
     caller: Reader,
     store: StoreDep,
     fleet: FleetDep,
     window: WindowDep,
     operator: Annotated[str | None, Query(description="only this organisation's")] = None,
 ) -> Page[VehiclePublic]:
-    page = list_page(store, Vehicle, caller.scope, window, operator=operator)
-    views = vehicle_views(page.items, store, fleet)
-    return page_of(replace(page, items=views), lambda view: view)
+    def read() -> Page[VehiclePublic]:
+        page = list_page(store, Vehicle, caller.scope, window, operator=operator)
+        views = vehicle_views(page.items, store, fleet)
+        return page_of(replace(page, items=views), lambda view: view)
+
+    return await run_read(store, read)
 
 
 @router.get("/{vehicle_id}", summary="A vehicle and its live state")
-def get_vehicle(
+async def get_vehicle(
     vehicle_id: RecordId, caller: Reader, store: StoreDep, fleet: FleetDep
 ) -> VehiclePublic:
-    return vehicle_view(find(store, Vehicle, vehicle_id, caller.scope), store, fleet)
+    return await run_read(
+        store, lambda: vehicle_view(find(store, Vehicle, vehicle_id, caller.scope), store, fleet)
+    )
 
 
 @router.get("/{vehicle_id}/events", summary="A vehicle's events, newest first")
-def vehicle_events(
+async def vehicle_events(
     vehicle_id: RecordId,
     caller: Reader,
     store: StoreDep,
@@ -55,8 +60,9 @@ def vehicle_events(
     kind: KindsFilter = None,
     flight_id: IdFilter = None,
 ) -> Page[EventPublic]:
-    find(store, Vehicle, vehicle_id, caller.scope)  # 404 for another organisation's
-    return list_events(caller, store, window, vehicle_id, flight_id, kind)
+    # 404 for another organisation's
+    await run_read(store, lambda: find(store, Vehicle, vehicle_id, caller.scope))
+    return await list_events(caller, store, window, vehicle_id, flight_id, kind)
 
 
 def _not_linked(vehicle_id: int) -> ProblemError:
