@@ -72,6 +72,9 @@ class ApiServer:
             log_config=None,  # the process owns logging (serve sets it up; tests capture it)
             timeout_graceful_shutdown=2,
             loop=LOOP,
+            # No proxy stands in front (docker-compose publishes the port itself), and
+            # nothing reads a client's address: trusting X-Forwarded-* would buy nothing.
+            proxy_headers=False,
         )
         self._server = uvicorn.Server(config)
         self._thread = threading.Thread(target=self._run, name="http", daemon=True)

@@ -11,9 +11,11 @@ that does to a whole request.
 
 from __future__ import annotations
 
+import threading
 from typing import Any, cast
 
 from sqlalchemy import Engine
+from sqlalchemy.pool import StaticPool
 from sqlalchemy.sql import Executable
 from sqlalchemy.sql.compiler import SQLCompiler
 
@@ -31,6 +33,11 @@ class RawReads:
         self._engine = engine
         self._translate = engine.get_execution_options().get("schema_translate_map")
         self._compiled: dict[Executable, SQLCompiler] = {}
+        # An SQLite file: each thread keeps a connection of its own for these reads (a
+        # checkout from the pool and back cost ~12 us, a token read ~20), closed when the
+        # thread ends.  Not a server's connections, which the pool pings and replaces.
+        self._own = engine.dialect.name == "sqlite" and not isinstance(engine.pool, StaticPool)
+        self._local = threading.local()
 
     def rows(self, statement: Executable, **params: Any) -> list[tuple[Any, ...]]:
         """``statement``'s rows with ``params`` bound (outside a transaction on SQLite, whose
@@ -42,16 +49,30 @@ class RawReads:
             if compiled.positional
             else bound
         )
+        if self._own:
+            return self._fetch(self._thread_connection(), compiled.string, arguments)
         connection = self._engine.raw_connection()
         try:
-            cursor = connection.cursor()
-            try:
-                cursor.execute(compiled.string, arguments)
-                return list(cursor.fetchall())
-            finally:
-                cursor.close()
+            return self._fetch(connection, compiled.string, arguments)
         finally:
             connection.close()  # back to the pool, which rolls back whatever was open
+
+    @staticmethod
+    def _fetch(connection: Any, sql: str, arguments: Any) -> list[tuple[Any, ...]]:
+        cursor = connection.cursor()
+        try:
+            cursor.execute(sql, arguments)
+            return list(cursor.fetchall())
+        finally:
+            cursor.close()
+
+    def _thread_connection(self) -> Any:
+        connection = getattr(self._local, "connection", None)
+        if connection is None:
+            connection = self._engine.raw_connection()  # made with the engine's pragmas
+            connection.detach()  # this thread's from now on, not the pool's
+            self._local.connection = connection
+        return connection
 
     def _compile(self, statement: Executable) -> SQLCompiler:
         compiled = self._compiled.get(statement)
